@@ -1,0 +1,105 @@
+//! A scene's geometry: a sphere list and a plane list, one id space (spheres first).
+
+use glam::Vec3;
+use wide::f32x8;
+
+use crate::plane::Planes;
+use crate::ray::{Hit, Hit8, Ray, Ray8};
+use crate::sphere::Spheres;
+
+/// Which primitive a hit id names.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Prim {
+    Sphere(usize),
+    Plane(usize),
+}
+
+/// Spheres and planes. Sphere `i` has id `i`, plane `j` has id `spheres.len() + j`; on a
+/// tie in `t` the smaller id wins, in every kernel.
+#[derive(Clone, Debug, Default)]
+pub struct Geometry {
+    pub spheres: Spheres,
+    pub planes: Planes,
+}
+
+impl Geometry {
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Number of primitives.
+    pub fn len(&self) -> usize {
+        self.spheres.len() + self.planes.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Decodes a hit id. Planes must be added after all spheres for ids to stay stable.
+    pub fn prim(&self, id: u32) -> Prim {
+        let id = id as usize;
+        if id < self.spheres.len() {
+            Prim::Sphere(id)
+        } else {
+            Prim::Plane(id - self.spheres.len())
+        }
+    }
+
+    fn plane_base(&self) -> u32 {
+        self.spheres.len() as u32
+    }
+
+    /// Closest hit of one ray (scalar reference).
+    pub fn intersect(&self, ray: &Ray) -> Hit {
+        let mut hit = Hit::none(ray.tmax);
+        self.spheres.intersect(ray, &mut hit, 0);
+        self.planes.intersect(ray, &mut hit, self.plane_base());
+        hit
+    }
+
+    /// Whether anything is hit in `(tmin, tmax)` (scalar reference).
+    pub fn occluded(&self, ray: &Ray) -> bool {
+        self.spheres.occluded(ray) || self.planes.occluded(ray)
+    }
+
+    /// Closest hits of a packet of eight rays.
+    pub fn intersect8(&self, rays: &Ray8) -> Hit8 {
+        let mut hit = Hit8::none(rays);
+        self.spheres.intersect8(rays, &mut hit, 0);
+        self.planes.intersect8(rays, &mut hit, self.plane_base());
+        hit
+    }
+
+    /// Occlusion of a packet of eight rays, as a lane mask (all bits set = blocked).
+    /// Inactive lanes are never blocked.
+    pub fn occluded8(&self, rays: &Ray8) -> f32x8 {
+        let mut blocked = f32x8::ZERO;
+        // Lanes that can never be blocked: inactive, or an empty / NaN interval.
+        let settled = !(rays.active & rays.tmin.simd_lt(rays.tmax));
+        self.spheres.occluded8(rays, &mut blocked, settled);
+        self.planes.occluded8(rays, &mut blocked, settled);
+        blocked & rays.active
+    }
+
+    /// Closest hit of one ray, eight primitives per step.
+    pub fn intersect_wide(&self, ray: &Ray) -> Hit {
+        let mut hit = Hit::none(ray.tmax);
+        self.spheres.intersect_wide(ray, &mut hit, 0);
+        self.planes.intersect_wide(ray, &mut hit, self.plane_base());
+        hit
+    }
+
+    /// Occlusion of one ray, eight primitives per step.
+    pub fn occluded_wide(&self, ray: &Ray) -> bool {
+        self.spheres.occluded_wide(ray) || self.planes.occluded_wide(ray)
+    }
+
+    /// Geometric normal of primitive `id` at point `x` (unit length; outward for spheres).
+    pub fn normal(&self, id: u32, x: Vec3) -> Vec3 {
+        match self.prim(id) {
+            Prim::Sphere(i) => (x - self.spheres.centre(i)) / self.spheres.radius(i),
+            Prim::Plane(j) => self.planes.normal(j),
+        }
+    }
+}
