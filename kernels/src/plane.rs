@@ -123,12 +123,12 @@ fn plane_t8(r: &Pre8, p: [f32x8; 3], n: [f32x8; 3]) -> f32x8 {
 }
 
 #[inline(always)]
-fn bc(v: f32x8, l: usize) -> f32x8 {
+fn bc(v: &f32x8, l: usize) -> f32x8 {
     f32x8::splat(v.as_array()[l])
 }
 
 #[inline(always)]
-fn ln(v: f32x8, l: usize) -> f32 {
+fn ln(v: &f32x8, l: usize) -> f32 {
     v.as_array()[l]
 }
 
@@ -196,9 +196,9 @@ impl Planes {
     pub fn intersect(&self, ray: &Ray, hit: &mut Hit, id_base: u32) {
         let r = Pre::new(ray);
         for (j, ch) in self.chunks.iter().enumerate() {
-            for l in 0..self.live(j) {
-                let p = [ln(ch.px, l), ln(ch.py, l), ln(ch.pz, l)];
-                let n = [ln(ch.nx, l), ln(ch.ny, l), ln(ch.nz, l)];
+            for l in 0..self.live(j).min(LANES) {
+                let p = [ln(&ch.px, l), ln(&ch.py, l), ln(&ch.pz, l)];
+                let n = [ln(&ch.nx, l), ln(&ch.ny, l), ln(&ch.nz, l)];
                 let t = plane_t(&r, p, n);
                 if t > r.tmin && t < hit.t {
                     hit.t = t;
@@ -211,9 +211,9 @@ impl Planes {
     pub fn occluded(&self, ray: &Ray) -> bool {
         let r = Pre::new(ray);
         for (j, ch) in self.chunks.iter().enumerate() {
-            for l in 0..self.live(j) {
-                let p = [ln(ch.px, l), ln(ch.py, l), ln(ch.pz, l)];
-                let n = [ln(ch.nx, l), ln(ch.ny, l), ln(ch.nz, l)];
+            for l in 0..self.live(j).min(LANES) {
+                let p = [ln(&ch.px, l), ln(&ch.py, l), ln(&ch.pz, l)];
+                let n = [ln(&ch.nx, l), ln(&ch.ny, l), ln(&ch.nz, l)];
                 let t = plane_t(&r, p, n);
                 if t > r.tmin && t < ray.tmax {
                     return true;
@@ -226,9 +226,9 @@ impl Planes {
     pub fn intersect8(&self, rays: &Ray8, hit: &mut Hit8, id_base: u32) {
         let r = Pre8::new(rays);
         for (j, ch) in self.chunks.iter().enumerate() {
-            for l in 0..self.live(j) {
-                let p = [bc(ch.px, l), bc(ch.py, l), bc(ch.pz, l)];
-                let n = [bc(ch.nx, l), bc(ch.ny, l), bc(ch.nz, l)];
+            for l in 0..self.live(j).min(LANES) {
+                let p = [bc(&ch.px, l), bc(&ch.py, l), bc(&ch.pz, l)];
+                let n = [bc(&ch.nx, l), bc(&ch.ny, l), bc(&ch.nz, l)];
                 let t = plane_t8(&r, p, n);
                 let take = t.simd_gt(r.tmin) & t.simd_lt(hit.t);
                 hit.t = take.select(t, hit.t);
@@ -244,9 +244,9 @@ impl Planes {
             if (*blocked | settled).all() {
                 return;
             }
-            for l in 0..self.live(j) {
-                let p = [bc(ch.px, l), bc(ch.py, l), bc(ch.pz, l)];
-                let n = [bc(ch.nx, l), bc(ch.ny, l), bc(ch.nz, l)];
+            for l in 0..self.live(j).min(LANES) {
+                let p = [bc(&ch.px, l), bc(&ch.py, l), bc(&ch.pz, l)];
+                let n = [bc(&ch.nx, l), bc(&ch.ny, l), bc(&ch.nz, l)];
                 let t = plane_t8(&r, p, n);
                 *blocked |= t.simd_gt(r.tmin) & t.simd_lt(rays.tmax);
             }

@@ -11,10 +11,14 @@
 //! two lists, each with the form that is accurate for it:
 //!
 //! * **Compact spheres** (the usual case) use the perpendicular-distance discriminant of Ray
-//!   Tracing Gems ch. 7: `l = f - (b/a) d` is the vector from the centre to the closest point
-//!   of the line and `Δ = a (r² - l·l)`. The textbook `b² - aC` cancels catastrophically for
-//!   a small sphere seen from far away (r = 1e-3 from 100 away: both terms are ~1e4, their
-//!   difference ~1e-6); this form does not. `C = f·f - r²`.
+//!   Tracing Gems ch. 7: with `l` the vector from the centre to the closest point of the
+//!   line, `Δ = a (r² - l·l)`. We obtain `a l·l` as `|f × d|²`, so `Δ = a r² - |f × d|²`:
+//!   the same quantity, computed without `b`, in 13 vector operations (3 subtractions for
+//!   `f`, 6 multiplies/FMAs for the cross product, 3 for its square, 1 FMA for `Δ`), which is
+//!   all most (ray, sphere) pairs ever execute. The textbook `b² - aC` cancels catastrophically for a small sphere
+//!   seen from far away (r = 1e-3 from 100 away: both terms are ~1e4, their difference
+//!   ~1e-6); this form does not. `b` and `C = f·f - r²` are computed only after the
+//!   pre-test passes.
 //! * **Huge spheres seen from near their surface** (smallpt's walls: r = 1e5, the scene
 //!   within 100 of the surface) fail differently: `f = o - c` has components near 1e5, whose
 //!   f32 spacing is 0.0078, so `o - c` alone misplaces the wall by up to 0.004, `f·f - r²`
@@ -34,7 +38,7 @@
 use glam::{DVec3, Vec3};
 use wide::{f32x8, i32x8};
 
-use crate::math::{dot3, dot3x8, mul_neg_add, mul_sub};
+use crate::math::{dot3, dot3x8, mul_sub};
 use crate::ray::{Hit, Hit8, LANES, Ray, Ray8};
 
 /// Eight compact spheres in structure-of-arrays form (Embree's "SoA primitives" block).
@@ -70,7 +74,7 @@ struct Huge {
 /// Which list (and form) a sphere is stored in; see the module docs.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Anchor {
-    /// Compact: perpendicular-distance discriminant, `C = f·f - r²`.
+    /// Compact: perpendicular-distance discriminant `a r² - |f × d|²`, `C = f·f - r²`.
     Centre,
     /// Huge: anchored `C`, textbook discriminant.
     Surface,
@@ -148,9 +152,10 @@ struct Pre8 {
 impl Pre8 {
     fn new(r: &Ray8) -> Self {
         let a = dot3x8(r.dx, r.dy, r.dz, r.dx, r.dy, r.dz);
-        let nan = f32x8::splat(f32::NAN);
-        // Inactive lanes get NaN in `a` and `inv_a`: their discriminant is NaN, so they
-        // never pass the pre-test, in either form.
+        // Inactive lanes get NaN in `a` and `inv_a`, with the sign bit set: their
+        // discriminant is that NaN (x86 propagates a NaN operand), so they never pass the
+        // pre-test in either form and never defeat the sign-bit early-out.
+        let nan = f32x8::splat(-f32::NAN);
         Pre8 {
             ox: r.ox,
             oy: r.oy,
@@ -166,43 +171,44 @@ impl Pre8 {
 }
 
 // ---------------------------------------------------------------------------------------
-// The per-(ray, sphere) math, scalar and 8-wide, line for line. Each `*_pretest` returns
-// (b, Δ) or (b, Δ, C); each `*_root` the smallest root above tmin (NaN or a value <= tmin
-// when there is none).
+// The per-(ray, sphere) math, scalar and 8-wide, line for line. `compact_pretest` returns
+// (Δ, f); `huge_pretest` returns (b, Δ, C). The pre-test is `Δ >= 0`. `root` gives the
+// smallest root above tmin (NaN or a value <= tmin when there is none).
 // ---------------------------------------------------------------------------------------
 
 #[inline(always)]
-fn compact_pretest(r: &Pre, cx: f32, cy: f32, cz: f32, r2: f32) -> (f32, f32, [f32; 3]) {
+fn compact_pretest(r: &Pre, cx: f32, cy: f32, cz: f32, r2: f32) -> (f32, [f32; 3]) {
     let fx = r.ox - cx;
     let fy = r.oy - cy;
     let fz = r.oz - cz;
-    let b = dot3(fx, fy, fz, r.dx, r.dy, r.dz);
-    let s = b * r.inv_a;
-    let lx = mul_neg_add(s, r.dx, fx);
-    let ly = mul_neg_add(s, r.dy, fy);
-    let lz = mul_neg_add(s, r.dz, fz);
-    let disc = r.a * (r2 - dot3(lx, ly, lz, lx, ly, lz));
-    (b, disc, [fx, fy, fz])
+    // w = f × d, |w|² = a |l|², so Δ = a r² - |w|².
+    let wx = mul_sub(fy, r.dz, fz * r.dy);
+    let wy = mul_sub(fz, r.dx, fx * r.dz);
+    let wz = mul_sub(fx, r.dy, fy * r.dx);
+    let disc = mul_sub(r.a, r2, dot3(wx, wy, wz, wx, wy, wz));
+    (disc, [fx, fy, fz])
 }
 
 #[inline(always)]
-fn compact_pretest8(
-    r: &Pre8,
-    cx: f32x8,
-    cy: f32x8,
-    cz: f32x8,
-    r2: f32x8,
-) -> (f32x8, f32x8, [f32x8; 3]) {
+fn compact_pretest8(r: &Pre8, cx: f32x8, cy: f32x8, cz: f32x8, r2: f32x8) -> (f32x8, [f32x8; 3]) {
     let fx = r.ox - cx;
     let fy = r.oy - cy;
     let fz = r.oz - cz;
-    let b = dot3x8(fx, fy, fz, r.dx, r.dy, r.dz);
-    let s = b * r.inv_a;
-    let lx = s.mul_neg_add(r.dx, fx);
-    let ly = s.mul_neg_add(r.dy, fy);
-    let lz = s.mul_neg_add(r.dz, fz);
-    let disc = r.a * (r2 - dot3x8(lx, ly, lz, lx, ly, lz));
-    (b, disc, [fx, fy, fz])
+    let wx = fy.mul_sub(r.dz, fz * r.dy);
+    let wy = fz.mul_sub(r.dx, fx * r.dz);
+    let wz = fx.mul_sub(r.dy, fy * r.dx);
+    let disc = r.a.mul_sub(r2, dot3x8(wx, wy, wz, wx, wy, wz));
+    (disc, [fx, fy, fz])
+}
+
+#[inline(always)]
+fn compact_b(r: &Pre, f: [f32; 3]) -> f32 {
+    dot3(f[0], f[1], f[2], r.dx, r.dy, r.dz)
+}
+
+#[inline(always)]
+fn compact_b8(r: &Pre8, f: [f32x8; 3]) -> f32x8 {
+    dot3x8(f[0], f[1], f[2], r.dx, r.dy, r.dz)
 }
 
 #[inline(always)]
@@ -276,18 +282,30 @@ fn root8(r: &Pre8, b: f32x8, disc: f32x8, cc: f32x8) -> f32x8 {
 
 /// The scalar pre-test, `Δ >= 0`: false for NaN, exactly like the packet mask `simd_ge`.
 #[inline(always)]
-fn passes(disc: f32) -> bool {
-    disc >= 0.0
+fn passes(x: f32) -> bool {
+    x >= 0.0
 }
 
-/// Lane `l` of a block field, broadcast to all lanes.
+/// The packet early-out: true when every lane's sign bit is set, so that no lane can pass
+/// `Δ >= 0`. It is one `vmovmskps` instead of a compare and a test. It is conservative: a
+/// lane holding -0.0 (which passes) cannot occur, since `Δ` is computed as `x - y` with
+/// `x, y >= 0`, where an exact zero is +0.0; a NaN with a clear sign bit only sends the
+/// packet on to the exact mask `Δ >= 0`, which rejects it. Inactive lanes carry a NaN with
+/// the sign set (see [`Pre8::new`]), so they never cause the slow path.
 #[inline(always)]
-fn bc(v: f32x8, l: usize) -> f32x8 {
+fn maybe_none(disc: f32x8) -> bool {
+    disc.to_bitmask() == 0xff
+}
+
+/// Lane `l` of a block field, broadcast to all lanes (one `vbroadcastss` from the block).
+#[inline(always)]
+fn bc(v: &f32x8, l: usize) -> f32x8 {
     f32x8::splat(v.as_array()[l])
 }
 
+/// Lane `l` of a block field.
 #[inline(always)]
-fn ln(v: f32x8, l: usize) -> f32 {
+fn ln(v: &f32x8, l: usize) -> f32 {
     v.as_array()[l]
 }
 
@@ -298,7 +316,7 @@ fn ln(v: f32x8, l: usize) -> f32 {
 
 trait Block {
     fn n(&self) -> usize;
-    fn id(&self) -> i32x8;
+    fn id(&self) -> &i32x8;
     fn scalar(&self, r: &Pre, l: usize) -> Option<f32>;
     fn packet(&self, r: &Pre8, l: usize) -> Option<(f32x8, f32x8)>;
     fn wide(&self, r: &Pre8) -> Option<(f32x8, f32x8)>;
@@ -309,39 +327,42 @@ impl Block for Compact {
         self.n
     }
 
-    fn id(&self) -> i32x8 {
-        self.id
+    fn id(&self) -> &i32x8 {
+        &self.id
     }
 
     #[inline(always)]
     fn scalar(&self, r: &Pre, l: usize) -> Option<f32> {
-        let r2 = ln(self.r2, l);
-        let (b, disc, f) = compact_pretest(r, ln(self.cx, l), ln(self.cy, l), ln(self.cz, l), r2);
+        let r2 = ln(&self.r2, l);
+        let (disc, f) = compact_pretest(r, ln(&self.cx, l), ln(&self.cy, l), ln(&self.cz, l), r2);
         if !passes(disc) {
             return None;
         }
-        Some(root(r, b, disc, compact_c(f, r2)))
+        Some(root(r, compact_b(r, f), disc, compact_c(f, r2)))
     }
 
     #[inline(always)]
     fn packet(&self, r: &Pre8, l: usize) -> Option<(f32x8, f32x8)> {
-        let r2 = bc(self.r2, l);
-        let (b, disc, f) = compact_pretest8(r, bc(self.cx, l), bc(self.cy, l), bc(self.cz, l), r2);
-        let pass = disc.simd_ge(f32x8::ZERO);
-        if !pass.any() {
+        let r2 = bc(&self.r2, l);
+        let (disc, f) = compact_pretest8(r, bc(&self.cx, l), bc(&self.cy, l), bc(&self.cz, l), r2);
+        if maybe_none(disc) {
             return None;
         }
-        Some((pass, root8(r, b, disc, compact_c8(f, r2))))
+        let pass = disc.simd_ge(f32x8::ZERO);
+        Some((pass, root8(r, compact_b8(r, f), disc, compact_c8(f, r2))))
     }
 
     #[inline(always)]
     fn wide(&self, r: &Pre8) -> Option<(f32x8, f32x8)> {
-        let (b, disc, f) = compact_pretest8(r, self.cx, self.cy, self.cz, self.r2);
-        let pass = disc.simd_ge(f32x8::ZERO);
-        if !pass.any() {
+        let (disc, f) = compact_pretest8(r, self.cx, self.cy, self.cz, self.r2);
+        if maybe_none(disc) {
             return None;
         }
-        Some((pass, root8(r, b, disc, compact_c8(f, self.r2))))
+        let pass = disc.simd_ge(f32x8::ZERO);
+        Some((
+            pass,
+            root8(r, compact_b8(r, f), disc, compact_c8(f, self.r2)),
+        ))
     }
 }
 
@@ -350,16 +371,16 @@ impl Block for Huge {
         self.n
     }
 
-    fn id(&self) -> i32x8 {
-        self.id
+    fn id(&self) -> &i32x8 {
+        &self.id
     }
 
     #[inline(always)]
     fn scalar(&self, r: &Pre, l: usize) -> Option<f32> {
-        let c = [ln(self.cx, l), ln(self.cy, l), ln(self.cz, l)];
-        let p = [ln(self.px, l), ln(self.py, l), ln(self.pz, l)];
-        let q = [ln(self.qx, l), ln(self.qy, l), ln(self.qz, l)];
-        let (b, disc, cc) = huge_pretest(r, c, p, q, ln(self.k, l));
+        let c = [ln(&self.cx, l), ln(&self.cy, l), ln(&self.cz, l)];
+        let p = [ln(&self.px, l), ln(&self.py, l), ln(&self.pz, l)];
+        let q = [ln(&self.qx, l), ln(&self.qy, l), ln(&self.qz, l)];
+        let (b, disc, cc) = huge_pretest(r, c, p, q, ln(&self.k, l));
         if !passes(disc) {
             return None;
         }
@@ -368,14 +389,14 @@ impl Block for Huge {
 
     #[inline(always)]
     fn packet(&self, r: &Pre8, l: usize) -> Option<(f32x8, f32x8)> {
-        let c = [bc(self.cx, l), bc(self.cy, l), bc(self.cz, l)];
-        let p = [bc(self.px, l), bc(self.py, l), bc(self.pz, l)];
-        let q = [bc(self.qx, l), bc(self.qy, l), bc(self.qz, l)];
-        let (b, disc, cc) = huge_pretest8(r, c, p, q, bc(self.k, l));
-        let pass = disc.simd_ge(f32x8::ZERO);
-        if !pass.any() {
+        let c = [bc(&self.cx, l), bc(&self.cy, l), bc(&self.cz, l)];
+        let p = [bc(&self.px, l), bc(&self.py, l), bc(&self.pz, l)];
+        let q = [bc(&self.qx, l), bc(&self.qy, l), bc(&self.qz, l)];
+        let (b, disc, cc) = huge_pretest8(r, c, p, q, bc(&self.k, l));
+        if maybe_none(disc) {
             return None;
         }
+        let pass = disc.simd_ge(f32x8::ZERO);
         Some((pass, root8(r, b, disc, cc)))
     }
 
@@ -385,10 +406,10 @@ impl Block for Huge {
         let p = [self.px, self.py, self.pz];
         let q = [self.qx, self.qy, self.qz];
         let (b, disc, cc) = huge_pretest8(r, c, p, q, self.k);
-        let pass = disc.simd_ge(f32x8::ZERO);
-        if !pass.any() {
+        if maybe_none(disc) {
             return None;
         }
+        let pass = disc.simd_ge(f32x8::ZERO);
         Some((pass, root8(r, b, disc, cc)))
     }
 }
@@ -398,7 +419,7 @@ impl Block for Huge {
 #[inline(always)]
 fn intersect_list<B: Block>(blocks: &[B], r: &Pre, hit: &mut Hit) {
     for blk in blocks {
-        for l in 0..blk.n() {
+        for l in 0..blk.n().min(LANES) {
             if let Some(t) = blk.scalar(r, l)
                 && t > r.tmin
                 && t < hit.t
@@ -413,7 +434,7 @@ fn intersect_list<B: Block>(blocks: &[B], r: &Pre, hit: &mut Hit) {
 #[inline(always)]
 fn occluded_list<B: Block>(blocks: &[B], r: &Pre, tmax: f32) -> bool {
     for blk in blocks {
-        for l in 0..blk.n() {
+        for l in 0..blk.n().min(LANES) {
             if let Some(t) = blk.scalar(r, l)
                 && t > r.tmin
                 && t < tmax
@@ -427,15 +448,17 @@ fn occluded_list<B: Block>(blocks: &[B], r: &Pre, tmax: f32) -> bool {
 
 #[inline(always)]
 fn intersect8_list<B: Block>(blocks: &[B], r: &Pre8, hit: &mut Hit8) {
+    let (mut best, mut prim) = (hit.t, hit.prim);
     for blk in blocks {
-        for l in 0..blk.n() {
+        for l in 0..blk.n().min(LANES) {
             if let Some((pass, t)) = blk.packet(r, l) {
-                let take = pass & t.simd_gt(r.tmin) & t.simd_lt(hit.t);
-                hit.t = take.select(t, hit.t);
-                hit.prim = take.select(i32x8::splat(blk.id().as_array()[l]), hit.prim);
+                let take = pass & t.simd_gt(r.tmin) & t.simd_lt(best);
+                best = take.select(t, best);
+                prim = take.select(i32x8::splat(blk.id().as_array()[l]), prim);
             }
         }
     }
+    (hit.t, hit.prim) = (best, prim);
 }
 
 #[inline(always)]
@@ -447,7 +470,7 @@ fn occluded8_list<B: Block>(
     settled: f32x8,
 ) {
     for blk in blocks {
-        for l in 0..blk.n() {
+        for l in 0..blk.n().min(LANES) {
             if let Some((pass, t)) = blk.packet(r, l) {
                 *blocked |= pass & t.simd_gt(r.tmin) & t.simd_lt(tmax);
                 if (*blocked | settled).all() {
@@ -466,7 +489,7 @@ fn intersect_wide_list<B: Block>(blocks: &[B], r: &Pre8, hit: &mut Hit) {
         if let Some((pass, t)) = blk.wide(r) {
             let take = pass & t.simd_gt(r.tmin) & t.simd_lt(best);
             best = take.select(t, best);
-            prim = take.select(blk.id(), prim);
+            prim = take.select(*blk.id(), prim);
         }
     }
     reduce_closest(best, prim, hit);

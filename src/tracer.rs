@@ -1,0 +1,131 @@
+//! The backend seam: integrators hand a tracer a batch of rays and get back hits or
+//! occlusion bits. `ScalarTracer` is the reference; `PacketTracer` walks the batch eight
+//! rays at a time; `WideTracer` tests one ray against eight primitives at a time. All three
+//! return bit-identical answers (see `neumann-kernels`).
+
+use neumann_kernels::{Geometry, Hit, LANES, RayBatch};
+
+/// Something that answers closest-hit and any-hit queries for batches of rays.
+pub trait Tracer: Sync {
+    /// Short name for reports ("scalar", "packet", "wide").
+    fn name(&self) -> &'static str;
+    /// `hits[i]` = closest hit of ray `i` in its `(tmin, tmax)`.
+    fn intersect(&self, rays: &RayBatch, hits: &mut [Hit]);
+    /// `blocked[i]` = whether anything is hit by ray `i` in its `(tmin, tmax)`.
+    fn occluded(&self, rays: &RayBatch, blocked: &mut [bool]);
+}
+
+/// Which tracer to use.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Backend {
+    /// One ray at a time (the reference).
+    Scalar,
+    /// Eight rays per SIMD packet.
+    Packet,
+    /// One ray against eight primitives per SIMD step.
+    Wide,
+}
+
+impl Backend {
+    pub fn name(self) -> &'static str {
+        match self {
+            Backend::Scalar => "scalar",
+            Backend::Packet => "packet",
+            Backend::Wide => "wide",
+        }
+    }
+
+    /// A tracer of this kind over `geo`.
+    pub fn tracer(self, geo: &Geometry) -> Box<dyn Tracer + '_> {
+        match self {
+            Backend::Scalar => Box::new(ScalarTracer(geo)),
+            Backend::Packet => Box::new(PacketTracer(geo)),
+            Backend::Wide => Box::new(WideTracer(geo)),
+        }
+    }
+}
+
+pub struct ScalarTracer<'a>(pub &'a Geometry);
+pub struct PacketTracer<'a>(pub &'a Geometry);
+pub struct WideTracer<'a>(pub &'a Geometry);
+
+fn check(rays: &RayBatch, n: usize) {
+    assert!(
+        n >= rays.len(),
+        "output holds {n} entries for {} rays",
+        rays.len()
+    );
+}
+
+impl Tracer for ScalarTracer<'_> {
+    fn name(&self) -> &'static str {
+        "scalar"
+    }
+
+    fn intersect(&self, rays: &RayBatch, hits: &mut [Hit]) {
+        check(rays, hits.len());
+        for (i, h) in hits.iter_mut().take(rays.len()).enumerate() {
+            *h = self.0.intersect(&rays.get(i));
+        }
+    }
+
+    fn occluded(&self, rays: &RayBatch, blocked: &mut [bool]) {
+        check(rays, blocked.len());
+        for (i, b) in blocked.iter_mut().take(rays.len()).enumerate() {
+            *b = self.0.occluded(&rays.get(i));
+        }
+    }
+}
+
+impl Tracer for PacketTracer<'_> {
+    fn name(&self) -> &'static str {
+        "packet"
+    }
+
+    fn intersect(&self, rays: &RayBatch, hits: &mut [Hit]) {
+        check(rays, hits.len());
+        let hits = &mut hits[..rays.len()];
+        for (k, out) in hits.chunks_mut(LANES).enumerate() {
+            let h = self.0.intersect8(&rays.packet(k));
+            let (t, prim) = (h.t.to_array(), h.prim.to_array());
+            for (l, o) in out.iter_mut().enumerate() {
+                *o = Hit {
+                    t: t[l],
+                    prim: prim[l] as u32, // -1 is NO_HIT (u32::MAX)
+                };
+            }
+        }
+    }
+
+    fn occluded(&self, rays: &RayBatch, blocked: &mut [bool]) {
+        check(rays, blocked.len());
+        let blocked = &mut blocked[..rays.len()];
+        for (k, out) in blocked.chunks_mut(LANES).enumerate() {
+            let bits = self.0.occluded8(&rays.packet(k)).to_bitmask();
+            for (l, o) in out.iter_mut().enumerate() {
+                *o = bits & (1 << l) != 0;
+            }
+        }
+    }
+}
+
+impl Tracer for WideTracer<'_> {
+    fn name(&self) -> &'static str {
+        "wide"
+    }
+
+    fn intersect(&self, rays: &RayBatch, hits: &mut [Hit]) {
+        check(rays, hits.len());
+        for (i, h) in hits.iter_mut().take(rays.len()).enumerate() {
+            *h = self.0.intersect_wide(&rays.get(i));
+        }
+    }
+
+    fn occluded(&self, rays: &RayBatch, blocked: &mut [bool]) {
+        check(rays, blocked.len());
+        for (i, b) in blocked.iter_mut().take(rays.len()).enumerate() {
+            *b = self.0.occluded_wide(&rays.get(i));
+        }
+    }
+}
