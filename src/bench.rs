@@ -318,7 +318,9 @@ pub fn peak_fma8_per_s() -> f64 {
     best
 }
 
-/// Vector floating-point operations per eight ray–sphere tests in the pre-test of the
-/// compact-sphere kernel (3 sub, 3 for b, 1 mul, 3 for l, 3 for l·l, 1 sub, 1 compare); the
-/// pre-test is all most (ray, sphere) pairs ever execute.
-pub const PRETEST_OPS: f64 = 15.0;
+/// Multiplies and FMAs per eight ray–sphere tests in the pre-test of the compact-sphere
+/// kernel (6 for the cross product, 3 for its square, 1 for `Δ`); they need the FMA ports,
+/// while its 3 subtractions, the sign-mask test and the loop can issue elsewhere. The
+/// pre-test is all most (ray, sphere) pairs ever execute, so
+/// `peak FMA rate × 8 / PRETEST_FMA_OPS` bounds the packet kernel's tests per second.
+pub const PRETEST_FMA_OPS: f64 = 10.0;

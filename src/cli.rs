@@ -51,9 +51,9 @@ pub struct BenchArgs {
     /// Query kinds to time, comma-separated.
     #[arg(long, value_enum, value_delimiter = ',', default_value = "closest,any")]
     pub kernel: Vec<Kernel>,
-    /// Worker threads.
-    #[arg(long, default_value_t = 1)]
-    pub threads: usize,
+    /// Worker thread counts to time, comma-separated (e.g. 1,2 to see the scaling).
+    #[arg(long, value_delimiter = ',', default_value = "1")]
+    pub threads: Vec<usize>,
     /// Approximate total time budget in seconds.
     #[arg(long, default_value_t = 10.0)]
     pub seconds: f64,
@@ -131,8 +131,8 @@ fn bench_cmd(a: BenchArgs) -> Result<i32> {
     if let Some(&n) = a.spheres.iter().find(|&&n| n > 1 << 20) {
         bail!("--spheres {n} is more than the bench supports (1048576)");
     }
-    if a.threads == 0 {
-        bail!("--threads must be at least 1");
+    if a.threads.is_empty() || a.threads.contains(&0) {
+        bail!("--threads needs thread counts of at least 1");
     }
     if !(a.seconds > 0.0 && a.seconds.is_finite()) {
         bail!("--seconds must be a positive number, got {}", a.seconds);
@@ -140,85 +140,87 @@ fn bench_cmd(a: BenchArgs) -> Result<i32> {
     if a.n_rays < 8 {
         bail!("--n-rays must be at least 8");
     }
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(a.threads)
-        .build()
-        .context("starting the thread pool")?;
-    let s = Settings {
-        spheres: a.spheres.clone(),
-        planes: a.planes,
-        rays: a.rays,
-        kernels: a.kernel.clone(),
-        threads: a.threads,
-        seconds: a.seconds,
-        n_rays: a.n_rays,
-        seed: a.seed,
-    };
-    let cells = (s.spheres.len() * s.kernels.len()) as f64;
-    let budget = s.seconds / cells;
+    let cells = (a.spheres.len() * a.kernel.len() * a.threads.len()) as f64;
+    let budget = a.seconds / cells;
     let mut out = std::io::stdout().lock();
-    if !a.json {
-        writeln!(
-            out,
-            "# {} ({}), {} thread(s), {} rays, {} planes, {} rays per scene",
-            cpu_model(),
-            neumann_kernels::simd_isa(),
-            s.threads,
-            s.rays.name(),
-            s.planes,
-            s.n_rays
-        )?;
-        writeln!(
-            out,
-            "{:<8} {:>7} {:>7} {:>13} {:>13} {:>13} {:>8} {:>8} {:>11} {:>6} {:>6}",
-            "kernel",
-            "spheres",
-            "prims",
-            "scalar Mray/s",
-            "packet Mray/s",
-            "wide Mray/s",
-            "packet×",
-            "wide×",
-            "Gtests/s/c",
-            "hits",
-            "agree"
-        )?;
-    }
     let mut all_agree = true;
-    for &kernel in &s.kernels {
-        for &n in &s.spheres {
-            let row = bench::measure(&s, n, kernel, budget, &pool);
-            all_agree &= row.agree;
-            if a.json {
-                writeln!(out, "{}", serde_json::to_string(&row)?)?;
-            } else {
-                writeln!(
-                    out,
-                    "{:<8} {:>7} {:>7} {:>13.2} {:>13.2} {:>13.2} {:>8.2} {:>8.2} {:>11.2} {:>5.0}% {:>6}",
-                    row.kernel,
-                    row.spheres,
-                    row.spheres + row.planes,
-                    row.scalar_mrays,
-                    row.packet_mrays,
-                    row.wide_mrays,
-                    row.speedup,
-                    row.wide_speedup,
-                    row.packet_gtests_per_core,
-                    row.hit_fraction * 100.0,
-                    if row.agree { "yes" } else { "NO" }
-                )?;
+    for &threads in &a.threads {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .context("starting the thread pool")?;
+        let s = Settings {
+            spheres: a.spheres.clone(),
+            planes: a.planes,
+            rays: a.rays,
+            kernels: a.kernel.clone(),
+            threads,
+            seconds: a.seconds,
+            n_rays: a.n_rays,
+            seed: a.seed,
+        };
+        if !a.json {
+            writeln!(
+                out,
+                "# {} ({}), {} thread(s), {} rays, {} planes, {} rays per scene",
+                cpu_model(),
+                neumann_kernels::simd_isa(),
+                s.threads,
+                s.rays.name(),
+                s.planes,
+                s.n_rays
+            )?;
+            writeln!(
+                out,
+                "{:<8} {:>7} {:>7} {:>13} {:>13} {:>13} {:>8} {:>8} {:>11} {:>6} {:>6}",
+                "kernel",
+                "spheres",
+                "prims",
+                "scalar Mray/s",
+                "packet Mray/s",
+                "wide Mray/s",
+                "packet×",
+                "wide×",
+                "Gtests/s/c",
+                "hits",
+                "agree"
+            )?;
+        }
+        for &kernel in &s.kernels {
+            for &n in &s.spheres {
+                let row = bench::measure(&s, n, kernel, budget, &pool);
+                all_agree &= row.agree;
+                if a.json {
+                    writeln!(out, "{}", serde_json::to_string(&row)?)?;
+                } else {
+                    writeln!(
+                        out,
+                        "{:<8} {:>7} {:>7} {:>13.2} {:>13.2} {:>13.2} {:>8.2} {:>8.2} {:>11.2} {:>5.0}% {:>6}",
+                        row.kernel,
+                        row.spheres,
+                        row.spheres + row.planes,
+                        row.scalar_mrays,
+                        row.packet_mrays,
+                        row.wide_mrays,
+                        row.speedup,
+                        row.wide_speedup,
+                        row.packet_gtests_per_core,
+                        row.hit_fraction * 100.0,
+                        if row.agree { "yes" } else { "NO" }
+                    )?;
+                }
+                out.flush()?;
             }
-            out.flush()?;
         }
     }
     if !a.json {
         let peak = bench::peak_fma8_per_s();
         writeln!(
             out,
-            "# peak: {peak:.2} G f32x8 FMA/s per core; at {} vector ops per pre-test of 8 \
-             ray-sphere pairs the packet kernel's ceiling is {:.2} G tests/s/core",
-            bench::PRETEST_OPS,
-            peak * 8.0 / bench::PRETEST_OPS
+            "# peak: {peak:.2} G f32x8 FMA/s per core; at {} multiply/FMA ops per pre-test of \
+             8 ray-sphere pairs the packet kernel's ceiling is {:.2} G tests/s/core",
+            bench::PRETEST_FMA_OPS,
+            peak * 8.0 / bench::PRETEST_FMA_OPS
         )?;
     }
     if !all_agree {

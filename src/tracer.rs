@@ -86,8 +86,8 @@ impl Tracer for PacketTracer<'_> {
     fn intersect(&self, rays: &RayBatch, hits: &mut [Hit]) {
         check(rays, hits.len());
         let hits = &mut hits[..rays.len()];
-        for (k, out) in hits.chunks_mut(LANES).enumerate() {
-            let h = self.0.intersect8(&rays.packet(k));
+        for (p, out) in rays.packets().iter().zip(hits.chunks_mut(LANES)) {
+            let h = self.0.intersect8(p);
             let (t, prim) = (h.t.to_array(), h.prim.to_array());
             for (l, o) in out.iter_mut().enumerate() {
                 *o = Hit {
@@ -101,8 +101,8 @@ impl Tracer for PacketTracer<'_> {
     fn occluded(&self, rays: &RayBatch, blocked: &mut [bool]) {
         check(rays, blocked.len());
         let blocked = &mut blocked[..rays.len()];
-        for (k, out) in blocked.chunks_mut(LANES).enumerate() {
-            let bits = self.0.occluded8(&rays.packet(k)).to_bitmask();
+        for (p, out) in rays.packets().iter().zip(blocked.chunks_mut(LANES)) {
+            let bits = self.0.occluded8(p).to_bitmask();
             for (l, o) in out.iter_mut().enumerate() {
                 *o = bits & (1 << l) != 0;
             }

@@ -37,6 +37,7 @@ impl Geometry {
     }
 
     /// Decodes a hit id. Planes must be added after all spheres for ids to stay stable.
+    #[inline]
     pub fn prim(&self, id: u32) -> Prim {
         let id = id as usize;
         if id < self.spheres.len() {
@@ -51,6 +52,7 @@ impl Geometry {
     }
 
     /// Closest hit of one ray (scalar reference).
+    #[inline]
     pub fn intersect(&self, ray: &Ray) -> Hit {
         let mut hit = Hit::none(ray.tmax);
         self.spheres.intersect(ray, &mut hit, 0);
@@ -59,11 +61,13 @@ impl Geometry {
     }
 
     /// Whether anything is hit in `(tmin, tmax)` (scalar reference).
+    #[inline]
     pub fn occluded(&self, ray: &Ray) -> bool {
         self.spheres.occluded(ray) || self.planes.occluded(ray)
     }
 
     /// Closest hits of a packet of eight rays.
+    #[inline]
     pub fn intersect8(&self, rays: &Ray8) -> Hit8 {
         let mut hit = Hit8::none(rays);
         self.spheres.intersect8(rays, &mut hit, 0);
@@ -73,6 +77,7 @@ impl Geometry {
 
     /// Occlusion of a packet of eight rays, as a lane mask (all bits set = blocked).
     /// Inactive lanes are never blocked.
+    #[inline]
     pub fn occluded8(&self, rays: &Ray8) -> f32x8 {
         let mut blocked = f32x8::ZERO;
         // Lanes that can never be blocked: inactive, or an empty / NaN interval.
@@ -83,6 +88,7 @@ impl Geometry {
     }
 
     /// Closest hit of one ray, eight primitives per step.
+    #[inline]
     pub fn intersect_wide(&self, ray: &Ray) -> Hit {
         let mut hit = Hit::none(ray.tmax);
         self.spheres.intersect_wide(ray, &mut hit, 0);
@@ -91,6 +97,7 @@ impl Geometry {
     }
 
     /// Occlusion of one ray, eight primitives per step.
+    #[inline]
     pub fn occluded_wide(&self, ray: &Ray) -> bool {
         self.spheres.occluded_wide(ray) || self.planes.occluded_wide(ray)
     }

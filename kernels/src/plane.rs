@@ -193,6 +193,7 @@ impl Planes {
     }
 
     /// Closest hit among the planes, updating `hit` if closer than `hit.t`.
+    #[inline]
     pub fn intersect(&self, ray: &Ray, hit: &mut Hit, id_base: u32) {
         let r = Pre::new(ray);
         for (j, ch) in self.chunks.iter().enumerate() {
@@ -208,6 +209,7 @@ impl Planes {
         }
     }
 
+    #[inline]
     pub fn occluded(&self, ray: &Ray) -> bool {
         let r = Pre::new(ray);
         for (j, ch) in self.chunks.iter().enumerate() {
@@ -223,6 +225,7 @@ impl Planes {
         false
     }
 
+    #[inline]
     pub fn intersect8(&self, rays: &Ray8, hit: &mut Hit8, id_base: u32) {
         let r = Pre8::new(rays);
         for (j, ch) in self.chunks.iter().enumerate() {
@@ -238,6 +241,7 @@ impl Planes {
         }
     }
 
+    #[inline]
     pub fn occluded8(&self, rays: &Ray8, blocked: &mut f32x8, settled: f32x8) {
         let r = Pre8::new(rays);
         for (j, ch) in self.chunks.iter().enumerate() {
@@ -253,6 +257,7 @@ impl Planes {
         }
     }
 
+    #[inline]
     pub fn intersect_wide(&self, ray: &Ray, hit: &mut Hit, id_base: u32) {
         let r = Pre::new(ray).splat();
         let mut best = f32x8::splat(hit.t);
@@ -268,6 +273,7 @@ impl Planes {
         reduce_closest(best, prim, hit);
     }
 
+    #[inline]
     pub fn occluded_wide(&self, ray: &Ray) -> bool {
         let r = Pre::new(ray).splat();
         let tmax = f32x8::splat(ray.tmax);

@@ -29,6 +29,7 @@ pub struct Ray {
 }
 
 impl Ray {
+    #[inline]
     pub fn new(origin: Vec3, dir: Vec3, tmin: f32, tmax: f32) -> Self {
         Ray {
             origin,
@@ -39,6 +40,7 @@ impl Ray {
     }
 
     /// The point at parameter `t`.
+    #[inline]
     pub fn at(&self, t: f32) -> Vec3 {
         self.origin + self.dir * t
     }
@@ -54,6 +56,7 @@ pub struct Hit {
 
 impl Hit {
     /// "Nothing hit yet" for a ray with upper bound `tmax`.
+    #[inline]
     pub fn none(tmax: f32) -> Self {
         Hit {
             t: tmax,
@@ -61,6 +64,7 @@ impl Hit {
         }
     }
 
+    #[inline]
     pub fn is_hit(&self) -> bool {
         self.prim != NO_HIT
     }
@@ -83,6 +87,7 @@ pub struct Ray8 {
 }
 
 /// A lane mask with the first `n` lanes set.
+#[inline]
 pub fn first_lanes(n: usize) -> f32x8 {
     let mut m = [0.0f32; LANES];
     for v in m.iter_mut().take(n.min(LANES)) {
@@ -96,6 +101,7 @@ impl Ray8 {
     ///
     /// # Panics
     /// If `rays` holds more than eight rays.
+    #[inline]
     pub fn from_rays(rays: &[Ray]) -> Self {
         assert!(rays.len() <= LANES, "a packet holds at most {LANES} rays");
         let mut a = [[0.0f32; LANES]; 8];
@@ -122,6 +128,7 @@ impl Ray8 {
     }
 
     /// Lane `l` as a scalar ray.
+    #[inline]
     pub fn lane(&self, l: usize) -> Ray {
         Ray {
             origin: Vec3::new(
@@ -156,6 +163,7 @@ pub struct Hit8 {
 impl Hit8 {
     /// "Nothing hit yet" for `rays`: `t = tmax` in active lanes, NaN in inactive ones, so
     /// that no comparison `t < best` can succeed in an inactive lane.
+    #[inline]
     pub fn none(rays: &Ray8) -> Self {
         Hit8 {
             t: rays.active.select(rays.tmax, f32x8::splat(f32::NAN)),
@@ -164,6 +172,7 @@ impl Hit8 {
     }
 
     /// Lane `l` as a scalar hit.
+    #[inline]
     pub fn lane(&self, l: usize) -> Hit {
         let p = self.prim.as_array()[l];
         Hit {
@@ -173,19 +182,12 @@ impl Hit8 {
     }
 }
 
-/// A list of rays in structure-of-arrays form, padded to whole packets, so that packet `k`
-/// (rays `8k .. 8k+8`) is eight aligned vector loads.
+/// A list of rays in structure-of-arrays form, stored as whole packets, so that packet `k`
+/// (rays `8k .. 8k+8`) is one aligned block of nine vectors.
 #[derive(Clone, Debug, Default)]
 pub struct RayBatch {
     len: usize,
-    ox: Vec<f32x8>,
-    oy: Vec<f32x8>,
-    oz: Vec<f32x8>,
-    dx: Vec<f32x8>,
-    dy: Vec<f32x8>,
-    dz: Vec<f32x8>,
-    tmin: Vec<f32x8>,
-    tmax: Vec<f32x8>,
+    packets: Vec<Ray8>,
 }
 
 impl RayBatch {
@@ -194,109 +196,92 @@ impl RayBatch {
     }
 
     pub fn with_capacity(n: usize) -> Self {
-        let p = n.div_ceil(LANES);
         RayBatch {
             len: 0,
-            ox: Vec::with_capacity(p),
-            oy: Vec::with_capacity(p),
-            oz: Vec::with_capacity(p),
-            dx: Vec::with_capacity(p),
-            dy: Vec::with_capacity(p),
-            dz: Vec::with_capacity(p),
-            tmin: Vec::with_capacity(p),
-            tmax: Vec::with_capacity(p),
+            packets: Vec::with_capacity(n.div_ceil(LANES)),
         }
     }
 
+    #[inline]
     pub fn len(&self) -> usize {
         self.len
     }
 
+    #[inline]
     pub fn is_empty(&self) -> bool {
         self.len == 0
     }
 
     /// Number of packets, the last one possibly partial.
+    #[inline]
     pub fn num_packets(&self) -> usize {
-        self.len.div_ceil(LANES)
+        self.packets.len()
     }
 
     pub fn clear(&mut self) {
         self.len = 0;
-        for v in self.fields_mut() {
-            v.clear();
-        }
+        self.packets.clear();
     }
 
-    fn fields_mut(&mut self) -> [&mut Vec<f32x8>; 8] {
-        [
-            &mut self.ox,
-            &mut self.oy,
-            &mut self.oz,
-            &mut self.dx,
-            &mut self.dy,
-            &mut self.dz,
-            &mut self.tmin,
-            &mut self.tmax,
-        ]
-    }
-
+    #[inline]
     pub fn push(&mut self, r: Ray) {
-        let (p, l) = (self.len / LANES, self.len % LANES);
+        let l = self.len % LANES;
+        if l == 0 {
+            let z = f32x8::ZERO;
+            self.packets.push(Ray8 {
+                ox: z,
+                oy: z,
+                oz: z,
+                dx: z,
+                dy: z,
+                dz: z,
+                tmin: z,
+                tmax: z,
+                active: z,
+            });
+        }
+        let p = self.packets.last_mut().expect("pushed above");
         let v = [
             r.origin.x, r.origin.y, r.origin.z, r.dir.x, r.dir.y, r.dir.z, r.tmin, r.tmax,
         ];
-        for (field, x) in self.fields_mut().into_iter().zip(v) {
-            if l == 0 {
-                field.push(f32x8::ZERO);
-            }
-            field[p].as_mut_array()[l] = x;
+        let fields = [
+            &mut p.ox,
+            &mut p.oy,
+            &mut p.oz,
+            &mut p.dx,
+            &mut p.dy,
+            &mut p.dz,
+            &mut p.tmin,
+            &mut p.tmax,
+        ];
+        for (field, x) in fields.into_iter().zip(v) {
+            field.as_mut_array()[l] = x;
         }
+        p.active.as_mut_array()[l] = f32::from_bits(u32::MAX);
         self.len += 1;
     }
 
     /// Ray `i`.
+    #[inline]
     pub fn get(&self, i: usize) -> Ray {
         assert!(
             i < self.len,
             "ray {i} out of range (batch holds {})",
             self.len
         );
-        let (p, l) = (i / LANES, i % LANES);
-        Ray {
-            origin: Vec3::new(
-                self.ox[p].as_array()[l],
-                self.oy[p].as_array()[l],
-                self.oz[p].as_array()[l],
-            ),
-            dir: Vec3::new(
-                self.dx[p].as_array()[l],
-                self.dy[p].as_array()[l],
-                self.dz[p].as_array()[l],
-            ),
-            tmin: self.tmin[p].as_array()[l],
-            tmax: self.tmax[p].as_array()[l],
-        }
+        self.packets[i / LANES].lane(i % LANES)
     }
 
     /// Packet `k`: rays `8k .. min(8k+8, len)`, the rest of the lanes inactive.
+    #[inline]
     pub fn packet(&self, k: usize) -> Ray8 {
-        let live = (self.len - k * LANES).min(LANES);
-        Ray8 {
-            ox: self.ox[k],
-            oy: self.oy[k],
-            oz: self.oz[k],
-            dx: self.dx[k],
-            dy: self.dy[k],
-            dz: self.dz[k],
-            tmin: self.tmin[k],
-            tmax: self.tmax[k],
-            active: if live == LANES {
-                f32x8::splat(f32::from_bits(u32::MAX))
-            } else {
-                first_lanes(live)
-            },
-        }
+        self.packets[k]
+    }
+
+    /// All packets.
+    #[inline]
+    pub fn packets(&self) -> &[Ray8] {
+        &self.packets
     }
 
     /// Iterates over the rays in order.

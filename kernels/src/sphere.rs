@@ -650,6 +650,7 @@ impl Spheres {
 
     /// Closest hit of `ray` among the spheres, updating `hit` if closer than `hit.t`
     /// (which acts as the upper bound). Sphere `i` is reported as `id_base + i`.
+    #[inline]
     pub fn intersect(&self, ray: &Ray, hit: &mut Hit, id_base: u32) {
         let r = Pre::new(ray);
         let before = hit.prim;
@@ -661,6 +662,7 @@ impl Spheres {
     }
 
     /// Whether any sphere is hit in `(tmin, tmax)`; stops at the first one found.
+    #[inline]
     pub fn occluded(&self, ray: &Ray) -> bool {
         let r = Pre::new(ray);
         occluded_list(&self.compact, &r, ray.tmax) || occluded_list(&self.huge, &r, ray.tmax)
@@ -670,6 +672,7 @@ impl Spheres {
 
     /// Closest hits of eight rays: each sphere is broadcast to all lanes; a sphere is
     /// skipped as soon as no lane passes the pre-test.
+    #[inline]
     pub fn intersect8(&self, rays: &Ray8, hit: &mut Hit8, id_base: u32) {
         let r = Pre8::new(rays);
         let before = hit.prim;
@@ -681,6 +684,7 @@ impl Spheres {
 
     /// Adds to `blocked` the lanes that hit a sphere in `(tmin, tmax)`; returns as soon as
     /// every lane is either blocked or in `settled` (inactive, or an empty interval).
+    #[inline]
     pub fn occluded8(&self, rays: &Ray8, blocked: &mut f32x8, settled: f32x8) {
         if (*blocked | settled).all() {
             return;
@@ -696,6 +700,7 @@ impl Spheres {
     // ---- one ray against 8 spheres at a time ("SoA primitives") ----------------------
 
     /// Closest hit of one ray, testing a block of eight spheres per step.
+    #[inline]
     pub fn intersect_wide(&self, ray: &Ray, hit: &mut Hit, id_base: u32) {
         let r = Pre::new(ray).splat();
         let before = hit.prim;
@@ -707,6 +712,7 @@ impl Spheres {
     }
 
     /// Whether any sphere is hit in `(tmin, tmax)`, eight spheres per step.
+    #[inline]
     pub fn occluded_wide(&self, ray: &Ray) -> bool {
         let r = Pre::new(ray).splat();
         let tmax = f32x8::splat(ray.tmax);
