@@ -167,6 +167,22 @@ pub fn pass(tracer: &dyn Tracer, kernel: Kernel, batches: &[RayBatch], out: &mut
     }
 }
 
+/// Traces every batch `reps` times in one parallel region (so that thread start-up is
+/// paid once per sample, not once per pass), into per-task scratch outputs.
+pub fn timed_passes(tracer: &dyn Tracer, kernel: Kernel, batches: &[RayBatch], reps: usize) {
+    let n = batches.len();
+    (0..n * reps).into_par_iter().for_each_init(
+        || (vec![Hit::none(0.0); BATCH], vec![false; BATCH]),
+        |(hits, blocked), i| {
+            let b = &batches[i % n];
+            match kernel {
+                Kernel::Closest => tracer.intersect(b, &mut hits[..b.len()]),
+                Kernel::Any => tracer.occluded(b, &mut blocked[..b.len()]),
+            }
+        },
+    );
+}
+
 /// Whether two outputs agree: same primitive and bit-identical `t` for every closest hit,
 /// the same bit for every occlusion query.
 pub fn agree(kernel: Kernel, a: &Output, b: &Output) -> bool {
@@ -261,9 +277,7 @@ pub fn measure(
         pool.install(|| {
             for (k, t) in tracers.iter().enumerate() {
                 let t0 = Instant::now();
-                for _ in 0..reps[k] {
-                    pass(t.as_ref(), kernel, &batches, &mut outs[k]);
-                }
+                timed_passes(t.as_ref(), kernel, &batches, reps[k]);
                 rates[k].push((n * reps[k]) as f64 / t0.elapsed().as_secs_f64());
             }
         });
