@@ -1,11 +1,19 @@
 //! Command-line interface (clap derive). `main.rs` only parses and calls [`run`].
 
-use std::io::Write;
+use std::io::{IsTerminal, Write};
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand};
 
 use crate::bench::{self, Kernel, RayKind, Settings};
+use crate::image_io;
+use crate::integrator::pt::PtConfig;
+use crate::material::Sampling;
+use crate::render::{self, Budget, Job};
+use crate::scene::{Scene, limits};
+use crate::tracer::Backend;
 
 #[derive(Parser, Debug)]
 #[command(
@@ -35,7 +43,76 @@ While timing, the hits of all layouts are compared bit for bit; the command exit
 status 1 if any layout disagrees."
     )]
     Bench(BenchArgs),
+    /// Render a scene file to a PNG (tone-mapped) and/or an EXR (linear).
+    #[command(
+        long_about = "Render a scene file with the path tracer. The PNG is tone-mapped \
+(exposure, clamp, sRGB); the EXR holds the linear radiance. Both are written to a temporary \
+file and renamed, so a failed render leaves nothing behind. Ctrl-C stops at the next wave and \
+still writes the samples taken so far. Without -o or --hdr the PNG goes to SCENE's name with \
+.png, in the current directory."
+    )]
+    Render(RenderArgs),
 }
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum OnOff {
+    On,
+    Off,
+}
+
+#[derive(clap::Args, Debug)]
+pub struct RenderArgs {
+    /// The scene file (TOML; see scenes/README.md).
+    pub scene: PathBuf,
+    /// Output PNG (tone-mapped, sRGB).
+    #[arg(short, long)]
+    pub output: Option<PathBuf>,
+    /// Output EXR (linear radiance, f32).
+    #[arg(long)]
+    pub hdr: Option<PathBuf>,
+    /// Samples per pixel [default: the scene's render.spp].
+    #[arg(long, conflicts_with = "time")]
+    pub spp: Option<u32>,
+    /// Render for this many seconds instead of a fixed spp.
+    #[arg(long)]
+    pub time: Option<f64>,
+    /// Image width [default: the scene's render.width].
+    #[arg(long)]
+    pub width: Option<u32>,
+    /// Image height [default: the scene's render.height].
+    #[arg(long)]
+    pub height: Option<u32>,
+    /// Intersection backend; all give the same image.
+    #[arg(long, value_enum, default_value_t = Backend::Packet)]
+    pub backend: Backend,
+    /// Worker threads [default: all cores].
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Random seed [default: the scene's render.seed].
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Longest path in segments (1 = emitters seen directly) [default: the scene's].
+    #[arg(long)]
+    pub max_depth: Option<u32>,
+    /// Next-event estimation (light sampling) combined with BSDF sampling by MIS.
+    #[arg(long, value_enum, default_value_t = OnOff::On)]
+    pub nee: OnOff,
+    /// How diffuse and glossy BSDFs draw directions.
+    #[arg(long, value_enum, default_value_t = Sampling::Importance)]
+    pub bsdf_sampling: Sampling,
+    /// PNG exposure in stops [default: the scene's render.exposure].
+    #[arg(long, allow_hyphen_values = true)]
+    pub exposure: Option<f32>,
+    /// Write the summary as one JSON object to this file.
+    #[arg(long)]
+    pub stats_json: Option<PathBuf>,
+    /// No progress bar and no summary.
+    #[arg(short, long)]
+    pub quiet: bool,
+}
+
+/// Process exit status after an interrupted render (its image was written).
+pub const EXIT_INTERRUPTED: i32 = 130;
 
 #[derive(clap::Args, Debug)]
 pub struct BenchArgs {
@@ -79,8 +156,245 @@ pub fn run(cli: Cli) -> Result<i32> {
             Ok(0)
         }
         Command::Bench(args) => bench_cmd(args),
+        Command::Render(args) => render_cmd(args),
     }
 }
+
+/// Set by Ctrl-C; renders stop at the next wave.
+pub static STOP: AtomicBool = AtomicBool::new(false);
+
+fn install_ctrlc() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        // A second Ctrl-C while the first is being honoured exits at once.
+        let _ = ctrlc::set_handler(|| {
+            if STOP.swap(true, Ordering::SeqCst) {
+                std::process::exit(EXIT_INTERRUPTED);
+            }
+        });
+    });
+}
+
+/// The summary of a render, printed and written by `--stats-json`.
+#[derive(Debug, serde::Serialize)]
+pub struct Summary {
+    pub scene: String,
+    pub method: &'static str,
+    pub backend: Backend,
+    pub threads: usize,
+    pub width: u32,
+    pub height: u32,
+    /// Mean samples per pixel held by the image.
+    pub spp: f64,
+    pub seconds: f64,
+    pub cpu_seconds: Option<f64>,
+    pub samples_per_s: f64,
+    pub rays: crate::integrator::RayCounts,
+    pub mrays_per_s: f64,
+    pub invalid_samples: u64,
+    pub interrupted: bool,
+    pub seed: u64,
+    pub nee: bool,
+    pub bsdf_sampling: Sampling,
+    pub max_depth: u32,
+}
+
+fn render_cmd(a: RenderArgs) -> Result<i32> {
+    let scene = Scene::load(&a.scene)?;
+    let (mut w, mut h) = (scene.render.width, scene.render.height);
+    if let Some(x) = a.width {
+        w = x;
+    }
+    if let Some(x) = a.height {
+        h = x;
+    }
+    for (name, v) in [("--width", w), ("--height", h)] {
+        if v == 0 || v > limits::MAX_SIDE {
+            bail!("{name} must be in 1..={}, got {v}", limits::MAX_SIDE);
+        }
+    }
+    if w as u64 * h as u64 > limits::MAX_PIXELS {
+        bail!("{w}×{h} exceeds the limit of {} pixels", limits::MAX_PIXELS);
+    }
+    let budget = match (a.spp, a.time) {
+        (Some(n), _) => {
+            if n == 0 || n > limits::MAX_SPP {
+                bail!("--spp must be in 1..={}, got {n}", limits::MAX_SPP);
+            }
+            Budget::Spp(n)
+        }
+        (None, Some(t)) => {
+            if !(t.is_finite() && t > 0.0) {
+                bail!("--time must be a positive number of seconds, got {t}");
+            }
+            Budget::Seconds(t)
+        }
+        (None, None) => Budget::Spp(scene.render.spp),
+    };
+    let max_depth = a.max_depth.unwrap_or(scene.render.max_depth);
+    if max_depth == 0 || max_depth > limits::MAX_DEPTH {
+        bail!(
+            "--max-depth must be in 1..={}, got {max_depth}",
+            limits::MAX_DEPTH
+        );
+    }
+    let threads = a.threads.unwrap_or_else(rayon::current_num_threads);
+    if threads == 0 || threads > 1024 {
+        bail!("--threads must be in 1..=1024, got {threads}");
+    }
+    let exposure = a.exposure.unwrap_or(scene.render.exposure);
+    if !exposure.is_finite() {
+        bail!("--exposure must be finite");
+    }
+    // Outputs: named or default, all checked before any work.
+    let mut png = a.output.clone();
+    if png.is_none() && a.hdr.is_none() {
+        let stem = a
+            .scene
+            .file_stem()
+            .unwrap_or_default()
+            .to_string_lossy()
+            .into_owned();
+        png = Some(PathBuf::from(format!("{stem}.png")));
+    }
+    let outputs: Vec<(PathBuf, bool)> = png
+        .iter()
+        .map(|p| (p.clone(), false))
+        .chain(a.hdr.iter().map(|p| (p.clone(), true)))
+        .collect();
+    for (p, hdr) in &outputs {
+        let want = if *hdr {
+            image::ImageFormat::OpenExr
+        } else {
+            image::ImageFormat::Png
+        };
+        let got = image_io::format_of(p)?;
+        if got != want {
+            bail!(
+                "{}: {} expects a .{} file",
+                p.display(),
+                if *hdr { "--hdr" } else { "-o" },
+                if *hdr { "exr" } else { "png" }
+            );
+        }
+        image_io::check_writable(p)?;
+    }
+    if let Some(p) = &a.stats_json {
+        image_io::check_writable(p)?;
+    }
+    let scene = scene.with_size(w, h);
+    let job = Job {
+        backend: a.backend,
+        threads,
+        seed: a.seed.unwrap_or(scene.render.seed),
+        budget,
+        pt: PtConfig {
+            max_depth,
+            nee: a.nee == OnOff::On,
+            sampling: a.bsdf_sampling,
+            ..PtConfig::default()
+        },
+    };
+    install_ctrlc();
+    let bar = progress_bar(a.quiet, budget);
+    let out = render::render(&scene, &job, &STOP, &|done, total| {
+        if let Some(b) = &bar {
+            if total > 0 {
+                b.set_length(total);
+            }
+            b.set_position(done);
+        }
+    })?;
+    if let Some(b) = &bar {
+        b.finish_and_clear();
+    }
+    let rgb = out.film.rgb();
+    for (p, _) in &outputs {
+        let bytes = image_io::encode_for(p, &rgb, w, h, exposure)?;
+        image_io::write_atomic(p, &bytes)?;
+    }
+    let (min, max, total) = out.film.sample_counts();
+    let pixels = (w as u64 * h as u64) as f64;
+    let rays = out.rays;
+    let summary = Summary {
+        scene: a.scene.display().to_string(),
+        method: "pt",
+        backend: a.backend,
+        threads,
+        width: w,
+        height: h,
+        spp: total as f64 / pixels,
+        seconds: out.seconds,
+        cpu_seconds: out.cpu_seconds,
+        samples_per_s: total as f64 / out.seconds,
+        rays,
+        mrays_per_s: rays.total() as f64 / out.seconds / 1e6,
+        invalid_samples: out.film.invalid,
+        interrupted: out.interrupted,
+        seed: job.seed,
+        nee: job.pt.nee,
+        bsdf_sampling: job.pt.sampling,
+        max_depth,
+    };
+    if let Some(p) = &a.stats_json {
+        let mut s = serde_json::to_string(&summary)?;
+        s.push('\n');
+        image_io::write_atomic(p, s.as_bytes())?;
+    }
+    if !a.quiet {
+        let mut err = std::io::stderr().lock();
+        if out.interrupted {
+            writeln!(
+                err,
+                "interrupted: the image holds {:.2} samples per pixel on average \
+                 ({min} to {max} per pixel)",
+                summary.spp
+            )?;
+        }
+        let names: Vec<String> = outputs
+            .iter()
+            .map(|(p, _)| p.display().to_string())
+            .collect();
+        writeln!(
+            err,
+            "{}: {w}×{h}, {:.1} spp, {:.2} s ({}), {:.3} M samples/s, rays: {} camera, {} \
+             bounce, {} shadow, {:.1} Mrays/s, {} invalid samples -> {}",
+            summary.scene,
+            summary.spp,
+            summary.seconds,
+            match summary.cpu_seconds {
+                Some(c) => format!("{c:.2} s CPU"),
+                None => "CPU time unknown".into(),
+            },
+            summary.samples_per_s / 1e6,
+            rays.camera,
+            rays.bounce,
+            rays.shadow,
+            summary.mrays_per_s,
+            summary.invalid_samples,
+            names.join(", ")
+        )?;
+    }
+    Ok(if out.interrupted { EXIT_INTERRUPTED } else { 0 })
+}
+
+fn progress_bar(quiet: bool, budget: Budget) -> Option<indicatif::ProgressBar> {
+    if quiet || !std::io::stderr().is_terminal() {
+        return None;
+    }
+    let b = indicatif::ProgressBar::new(0);
+    let style = match budget {
+        Budget::Spp(_) => {
+            "{elapsed_precise} [{wide_bar}] {percent:>3}% {human_pos}/{human_len} samples, ETA {eta}"
+        }
+        Budget::Seconds(_) => "{elapsed_precise} {spinner} {human_pos} samples",
+    };
+    if let Ok(s) = indicatif::ProgressStyle::with_template(style) {
+        b.set_style(s);
+    }
+    Some(b)
+}
+
 
 /// The CPU's model name, from /proc/cpuinfo where there is one.
 pub fn cpu_model() -> String {

@@ -137,6 +137,7 @@ impl Planes {
         Self::default()
     }
 
+    #[inline]
     pub fn len(&self) -> usize {
         self.len
     }
@@ -145,10 +146,12 @@ impl Planes {
         self.len == 0
     }
 
+    #[inline]
     pub fn point(&self, i: usize) -> Vec3 {
         self.points[i]
     }
 
+    #[inline]
     pub fn normal(&self, i: usize) -> Vec3 {
         self.normals[i]
     }

@@ -88,6 +88,8 @@ pub struct Spheres {
     centres: Vec<Vec3>,
     radii: Vec<f32>,
     anchors: Vec<Anchor>,
+    /// Anchor point `p` of each sphere (the centre for compact ones).
+    anchor_points: Vec<Vec3>,
 }
 
 /// Per-ray values hoisted out of the primitive loop.
@@ -527,6 +529,7 @@ impl Spheres {
         Self::default()
     }
 
+    #[inline]
     pub fn len(&self) -> usize {
         self.centres.len()
     }
@@ -536,16 +539,27 @@ impl Spheres {
     }
 
     /// Centre of sphere `i`, as stored (f32).
+    #[inline]
     pub fn centre(&self, i: usize) -> Vec3 {
         self.centres[i]
     }
 
+    #[inline]
     pub fn radius(&self, i: usize) -> f32 {
         self.radii[i]
     }
 
+    #[inline]
     pub fn anchor(&self, i: usize) -> Anchor {
         self.anchors[i]
+    }
+
+    /// The anchor point of sphere `i`: the surface point its constant term is relative to
+    /// (huge spheres), or its centre (compact ones). The kernels' absolute error for a ray
+    /// starting at `o` grows with `|o - anchor|`.
+    #[inline]
+    pub fn anchor_point(&self, i: usize) -> Vec3 {
+        self.anchor_points[i]
     }
 
     /// Adds a sphere and returns its index, in f32 precision. See [`Spheres::push_f64`].
@@ -609,6 +623,7 @@ impl Spheres {
                 blk.id.as_mut_array()[l] = id;
                 blk.n += 1;
                 self.anchors.push(Anchor::Surface);
+                self.anchor_points.push(p);
             }
             None => {
                 let blk = match self.compact.last_mut() {
@@ -639,6 +654,7 @@ impl Spheres {
                 blk.id.as_mut_array()[l] = id;
                 blk.n += 1;
                 self.anchors.push(Anchor::Centre);
+                self.anchor_points.push(c);
             }
         }
         self.centres.push(c);

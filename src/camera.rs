@@ -1,0 +1,146 @@
+//! The pinhole camera, with an optional near plane where primary rays start.
+
+use glam::{DVec3, Vec3};
+
+/// A pinhole camera. Primary rays start on the near plane (`near` along the view direction,
+/// perpendicular to it), which is how smallpt starts its rays 140 units in front of the eye.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Camera {
+    pub eye: DVec3,
+    pub forward: DVec3,
+    pub right: DVec3,
+    pub up: DVec3,
+    /// Vertical field of view in degrees.
+    pub fov: f64,
+    pub near: f64,
+    pub width: u32,
+    pub height: u32,
+    tan_half: f64,
+    /// f32 copies for primary rays: eye, and the image-plane vectors scaled so that
+    /// `d = f + rx·x + uy·y` for pixel coordinates (x, y).
+    f32_eye: Vec3,
+    f32_base: Vec3,
+    f32_dx: Vec3,
+    f32_dy: Vec3,
+    f32_near: f32,
+}
+
+impl Camera {
+    /// `forward` and `up` need not be unit or orthogonal (validated non-parallel).
+    pub fn new(
+        eye: DVec3,
+        forward: DVec3,
+        up: DVec3,
+        fov: f64,
+        near: f64,
+        width: u32,
+        height: u32,
+    ) -> Camera {
+        let forward = forward.normalize();
+        let right = forward.cross(up).normalize();
+        let up = right.cross(forward);
+        let tan_half = (fov.to_radians() * 0.5).tan();
+        let aspect = width as f64 / height as f64;
+        // d = forward + right·sx + up·sy with sx = (2x/W - 1)·t·aspect, sy = (1 - 2y/H)·t.
+        let dx = right * (2.0 * tan_half * aspect / width as f64);
+        let dy = up * (-2.0 * tan_half / height as f64);
+        let base = forward - right * (tan_half * aspect) + up * tan_half;
+        Camera {
+            eye,
+            forward,
+            right,
+            up,
+            fov,
+            near,
+            width,
+            height,
+            tan_half,
+            f32_eye: eye.as_vec3(),
+            f32_base: base.as_vec3(),
+            f32_dx: dx.as_vec3(),
+            f32_dy: dy.as_vec3(),
+            f32_near: near as f32,
+        }
+    }
+
+    pub fn resized(&self, width: u32, height: u32) -> Camera {
+        Camera::new(
+            self.eye,
+            self.forward,
+            self.up,
+            self.fov,
+            self.near,
+            width,
+            height,
+        )
+    }
+
+    /// Where the central primary ray starts.
+    pub fn start_point(&self) -> DVec3 {
+        self.eye + self.forward * self.near
+    }
+
+    /// The primary ray through image position `(x, y)` in pixels (`(0, 0)` is the top-left
+    /// corner of the image): its origin on the near plane and its unit direction.
+    #[inline]
+    pub fn ray(&self, x: f32, y: f32) -> (Vec3, Vec3) {
+        let d = self.f32_base + self.f32_dx * x + self.f32_dy * y;
+        // d·forward = 1, so eye + d·near lies on the near plane.
+        let origin = self.f32_eye + d * self.f32_near;
+        (origin, d.normalize())
+    }
+
+    /// The image position `(x, y)` a direction from the eye projects to, and the cosine
+    /// between it and the view direction; `None` behind the camera or off the image.
+    pub fn project(&self, dir: DVec3) -> Option<(f64, f64, f64)> {
+        let dir = dir.normalize();
+        let cos = dir.dot(self.forward);
+        if cos <= 0.0 {
+            return None;
+        }
+        let aspect = self.width as f64 / self.height as f64;
+        let sx = dir.dot(self.right) / cos;
+        let sy = dir.dot(self.up) / cos;
+        let x = (sx / (self.tan_half * aspect) + 1.0) * 0.5 * self.width as f64;
+        let y = (1.0 - sy / self.tan_half) * 0.5 * self.height as f64;
+        if x < 0.0 || y < 0.0 || x >= self.width as f64 || y >= self.height as f64 {
+            return None;
+        }
+        Some((x, y, cos))
+    }
+
+    /// Area of the image plane at unit distance from the eye.
+    pub fn image_plane_area(&self) -> f64 {
+        let aspect = self.width as f64 / self.height as f64;
+        4.0 * self.tan_half * self.tan_half * aspect
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rays_start_on_the_near_plane_and_project_back() {
+        let c = Camera::new(
+            DVec3::new(50.0, 52.0, 295.6),
+            DVec3::new(0.0, -0.042612, -1.0),
+            DVec3::Y,
+            28.8,
+            140.0,
+            256,
+            192,
+        );
+        for (x, y) in [(0.5, 0.5), (128.0, 96.0), (255.5, 191.5), (10.25, 170.0)] {
+            let (o, d) = c.ray(x, y);
+            let along = (o.as_dvec3() - c.eye).dot(c.forward);
+            assert!((along - 140.0).abs() < 1e-3, "{along}");
+            assert!((d.length() - 1.0).abs() < 1e-6);
+            let (px, py, _) = c.project(d.as_dvec3()).unwrap();
+            assert!((px - x as f64).abs() < 1e-3 && (py - y as f64).abs() < 1e-3);
+        }
+        // The centre ray looks along the view direction.
+        let (_, d) = c.ray(128.0, 96.0);
+        assert!(d.as_dvec3().dot(c.forward) > 1.0 - 1e-9);
+    }
+}

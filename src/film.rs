@@ -1,0 +1,210 @@
+//! The film: box-filtered pixels accumulated in f64 (sum, sum of squares and count per
+//! pixel), so that 10^5 samples of a pixel add up without drift and the standard error of
+//! every pixel is known.
+
+use glam::{DVec3, Vec3};
+
+use crate::integrator::pt::TileSamples;
+
+#[derive(Clone, Debug)]
+pub struct Film {
+    pub width: u32,
+    pub height: u32,
+    sum: Vec<DVec3>,
+    sum2: Vec<DVec3>,
+    count: Vec<u32>,
+    /// Samples discarded because they were NaN or infinite.
+    pub invalid: u64,
+}
+
+/// A band of whole image rows of a film, starting at row `y0`.
+struct Band<'a> {
+    y0: usize,
+    width: usize,
+    sum: &'a mut [DVec3],
+    sum2: &'a mut [DVec3],
+    count: &'a mut [u32],
+}
+
+impl Band<'_> {
+    /// Adds a tile lying in this band; returns the number of invalid samples dropped.
+    fn add_tile(&mut self, t: &TileSamples) -> u64 {
+        let mut invalid = 0;
+        let mut k = 0;
+        for py in 0..t.tile.h as usize {
+            for px in 0..t.tile.w as usize {
+                let i = (t.tile.y0 as usize + py - self.y0) * self.width + t.tile.x0 as usize + px;
+                for _ in 0..t.n {
+                    let v = t.values[k];
+                    k += 1;
+                    if !v.is_finite() {
+                        invalid += 1;
+                        continue;
+                    }
+                    let v = v.as_dvec3();
+                    self.sum[i] += v;
+                    self.sum2[i] += v * v;
+                    self.count[i] += 1;
+                }
+            }
+        }
+        invalid
+    }
+}
+
+impl Film {
+    pub fn new(width: u32, height: u32) -> Film {
+        let n = width as usize * height as usize;
+        Film {
+            width,
+            height,
+            sum: vec![DVec3::ZERO; n],
+            sum2: vec![DVec3::ZERO; n],
+            count: vec![0; n],
+            invalid: 0,
+        }
+    }
+
+    /// Adds one sample to pixel `i` (row-major); NaN/inf samples are counted and dropped.
+    #[inline]
+    pub fn add(&mut self, i: usize, v: Vec3) {
+        if !v.is_finite() {
+            self.invalid += 1;
+            return;
+        }
+        let v = v.as_dvec3();
+        self.sum[i] += v;
+        self.sum2[i] += v * v;
+        self.count[i] += 1;
+    }
+
+    /// Adds a tile's samples, pixel by pixel in sample order.
+    pub fn add_tile(&mut self, t: &TileSamples) {
+        let w = self.width as usize;
+        let y0 = t.tile.y0 as usize;
+        let rows = t.tile.h as usize;
+        let mut band = Band {
+            y0,
+            width: w,
+            sum: &mut self.sum[y0 * w..(y0 + rows) * w],
+            sum2: &mut self.sum2[y0 * w..(y0 + rows) * w],
+            count: &mut self.count[y0 * w..(y0 + rows) * w],
+        };
+        self.invalid += band.add_tile(t);
+    }
+
+    /// Adds many tiles, in parallel over bands of `rows` image rows; `tiles` must be sorted by
+    /// `y0` and each tile must lie within one band. Within a pixel, samples are added in the
+    /// order of `tiles`, so the result is the same as adding them one by one.
+    pub fn add_tiles(&mut self, tiles: &[&TileSamples], rows: u32) {
+        use rayon::prelude::*;
+        let w = self.width as usize;
+        let rows = rows as usize;
+        let chunk = rows * w;
+        let bands: Vec<Band> = self
+            .sum
+            .chunks_mut(chunk)
+            .zip(self.sum2.chunks_mut(chunk))
+            .zip(self.count.chunks_mut(chunk))
+            .enumerate()
+            .map(|(b, ((sum, sum2), count))| Band {
+                y0: b * rows,
+                width: w,
+                sum,
+                sum2,
+                count,
+            })
+            .collect();
+        let invalid: u64 = bands
+            .into_par_iter()
+            .map(|mut band| {
+                let lo = band.y0 as u32;
+                let hi = lo + rows as u32;
+                tiles
+                    .iter()
+                    .filter(|t| t.tile.y0 >= lo && t.tile.y0 < hi)
+                    .map(|t| band.add_tile(t))
+                    .sum::<u64>()
+            })
+            .sum();
+        self.invalid += invalid;
+    }
+
+    pub fn len(&self) -> usize {
+        self.count.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.count.is_empty()
+    }
+
+    /// Samples held by pixel `i`.
+    pub fn count(&self, i: usize) -> u32 {
+        self.count[i]
+    }
+
+    /// Mean of pixel `i` (zero for a pixel without samples).
+    pub fn mean(&self, i: usize) -> DVec3 {
+        match self.count[i] {
+            0 => DVec3::ZERO,
+            n => self.sum[i] / n as f64,
+        }
+    }
+
+    /// Estimated variance of the mean of pixel `i` (sample variance / n).
+    pub fn var_of_mean(&self, i: usize) -> DVec3 {
+        let n = self.count[i] as f64;
+        if n < 2.0 {
+            return DVec3::splat(f64::INFINITY);
+        }
+        let m = self.sum[i] / n;
+        ((self.sum2[i] / n - m * m).max(DVec3::ZERO)) * (n / (n - 1.0)) / n
+    }
+
+    /// The image: per-pixel means, RGB interleaved, f32.
+    pub fn rgb(&self) -> Vec<f32> {
+        (0..self.len())
+            .flat_map(|i| self.mean(i).as_vec3().to_array())
+            .collect()
+    }
+
+    /// (fewest, most, total) samples over all pixels.
+    pub fn sample_counts(&self) -> (u32, u32, u64) {
+        let min = self.count.iter().copied().min().unwrap_or(0);
+        let max = self.count.iter().copied().max().unwrap_or(0);
+        (min, max, self.count.iter().map(|&c| c as u64).sum())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn accumulation_does_not_drift() {
+        // 10^5 samples of a constant that is not a short binary fraction.
+        let mut f = Film::new(1, 1);
+        let v = Vec3::new(0.1, 1.0 / 3.0, 12.345);
+        for _ in 0..100_000 {
+            f.add(0, v);
+        }
+        let m = f.mean(0);
+        for (a, b) in m.to_array().iter().zip(v.as_dvec3().to_array()) {
+            assert!(((a - b) / b).abs() < 1e-12, "{a} vs {b}");
+        }
+        // The variance of a constant is zero up to the rounding of sum2/n - mean².
+        assert!(f.var_of_mean(0).max_element() < 1e-12 * m.max_element().powi(2));
+    }
+
+    #[test]
+    fn invalid_samples_are_counted_not_added() {
+        let mut f = Film::new(2, 1);
+        f.add(0, Vec3::new(f32::NAN, 0.0, 0.0));
+        f.add(0, Vec3::splat(f32::INFINITY));
+        f.add(0, Vec3::ONE);
+        assert_eq!(f.invalid, 2);
+        assert_eq!(f.count(0), 1);
+        assert_eq!(f.mean(0), DVec3::ONE);
+        assert_eq!(f.sample_counts(), (0, 1, 1));
+    }
+}

@@ -1,0 +1,324 @@
+//! The path tracer: camera → light, with next-event estimation toward sphere lights
+//! combined with BSDF sampling by multiple importance sampling (power heuristic), Russian
+//! roulette and a maximum path length.
+//!
+//! Paths advance in waves: all live paths of a tile are one batch of rays for the tracer,
+//! all their shadow rays another; paths that end are compacted out, so packets stay full.
+//! Every path owns its random stream, so a path's result does not depend on which other
+//! paths share its wave — and the image does not depend on the backend or thread count.
+
+use std::sync::atomic::{AtomicBool, Ordering};
+
+use glam::Vec3;
+use neumann_kernels::{Hit, RayBatch};
+
+use super::{RayCounts, shadow_ray, spawn};
+use crate::material::{Sampling, Transport};
+use crate::rng::Rng;
+use crate::sampling::power_heuristic;
+use crate::scene::Scene;
+use crate::tracer::Tracer;
+
+/// Path-tracer settings.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PtConfig {
+    /// Longest path, in segments (1: the camera sees an emitter directly).
+    pub max_depth: u32,
+    /// Next-event estimation; off gives the paper's estimator (a path scores only when it
+    /// hits an emitter).
+    pub nee: bool,
+    /// How non-delta BSDFs draw directions.
+    pub sampling: Sampling,
+    /// Russian roulette starts at this many segments.
+    pub rr_start: u32,
+}
+
+impl Default for PtConfig {
+    fn default() -> Self {
+        PtConfig {
+            max_depth: 16,
+            nee: true,
+            sampling: Sampling::Importance,
+            rr_start: 3,
+        }
+    }
+}
+
+/// A rectangle of pixels.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Tile {
+    pub x0: u32,
+    pub y0: u32,
+    pub w: u32,
+    pub h: u32,
+}
+
+/// The samples of one tile: `values[p * n + k]` is sample `first + k` of the tile's pixel
+/// `p` (row-major within the tile).
+#[derive(Clone, Debug)]
+pub struct TileSamples {
+    pub tile: Tile,
+    pub first: u32,
+    pub n: u32,
+    pub values: Vec<Vec3>,
+    pub rays: RayCounts,
+}
+
+/// One path in flight.
+#[derive(Clone, Debug)]
+struct Path {
+    /// Index into the tile's sample values.
+    slot: u32,
+    rng: Rng,
+    /// Throughput: product of BSDF weights so far.
+    beta: Vec3,
+    /// Segments traced before the ray in flight.
+    depth: u32,
+    /// For MIS at an emitter hit: the BSDF density of the ray in flight, whether it came
+    /// from a delta BSDF, the vertex it left, and the light that vertex lies on.
+    prev_pdf: f32,
+    prev_delta: bool,
+    prev_x: Vec3,
+    prev_light: u32,
+}
+
+/// `prev_light` of a vertex that is not on a light.
+const NO_LIGHT: u32 = u32::MAX;
+
+#[inline]
+fn light_id(l: Option<usize>) -> u32 {
+    l.map_or(NO_LIGHT, |j| j as u32)
+}
+
+/// A pending next-event contribution, added if its shadow ray is unblocked.
+#[derive(Clone, Copy, Debug)]
+struct Pending {
+    slot: u32,
+    value: Vec3,
+}
+
+/// Renders samples `first .. first + n` of every pixel of `tile`. Returns `None` if `stop`
+/// was raised (checked between waves); the samples of an unfinished tile are discarded.
+#[allow(clippy::too_many_arguments)]
+pub fn render_tile(
+    scene: &Scene,
+    tracer: &dyn Tracer,
+    cfg: &PtConfig,
+    tile: Tile,
+    first: u32,
+    n: u32,
+    seed: u64,
+    stop: &AtomicBool,
+) -> Option<TileSamples> {
+    let width = scene.camera.width;
+    let count = (tile.w * tile.h * n) as usize;
+    let mut values = vec![Vec3::ZERO; count];
+    let mut paths = Vec::with_capacity(count);
+    let mut rays = RayBatch::with_capacity(count);
+    for py in 0..tile.h {
+        for px in 0..tile.w {
+            let (x, y) = (tile.x0 + px, tile.y0 + py);
+            let pixel = y as u64 * width as u64 + x as u64;
+            for k in 0..n {
+                let slot = (py * tile.w + px) * n + k;
+                let mut rng = Rng::stream(seed, pixel, (first + k) as u64);
+                let (o, d) = scene.camera.ray(x as f32 + rng.f32(), y as f32 + rng.f32());
+                rays.push(neumann_kernels::Ray::new(o, d, 0.0, f32::INFINITY));
+                paths.push(Path {
+                    slot,
+                    rng,
+                    beta: Vec3::ONE,
+                    depth: 0,
+                    prev_pdf: 0.0,
+                    prev_delta: true,
+                    prev_x: o,
+                    prev_light: NO_LIGHT,
+                });
+            }
+        }
+    }
+    let mut counts = RayCounts {
+        camera: rays.len() as u64,
+        ..Default::default()
+    };
+    trace(
+        scene,
+        tracer,
+        cfg,
+        paths,
+        rays,
+        &mut values,
+        &mut counts,
+        stop,
+    )?;
+    Some(TileSamples {
+        tile,
+        first,
+        n,
+        values,
+        rays: counts,
+    })
+}
+
+#[allow(clippy::too_many_arguments)]
+fn trace(
+    scene: &Scene,
+    tracer: &dyn Tracer,
+    cfg: &PtConfig,
+    mut paths: Vec<Path>,
+    mut rays: RayBatch,
+    values: &mut [Vec3],
+    counts: &mut RayCounts,
+    stop: &AtomicBool,
+) -> Option<()> {
+    let mut hits: Vec<Hit> = Vec::new();
+    let mut alive: Vec<bool> = Vec::with_capacity(paths.len());
+    let mut next_rays = RayBatch::with_capacity(paths.len());
+    let mut shadow_rays = RayBatch::new();
+    let mut pending: Vec<Pending> = Vec::new();
+    let mut blocked: Vec<bool> = Vec::new();
+    let mut first_wave = true;
+    while !paths.is_empty() {
+        if stop.load(Ordering::Relaxed) {
+            return None;
+        }
+        if !first_wave {
+            counts.bounce += rays.len() as u64;
+        }
+        first_wave = false;
+        hits.clear();
+        hits.resize(rays.len(), Hit::none(0.0));
+        tracer.intersect(&rays, &mut hits);
+        alive.clear();
+        next_rays.clear();
+        shadow_rays.clear();
+        pending.clear();
+        // Paths are updated in place and compacted after the wave (moving them one by one
+        // while their fields are being written stalls on store forwarding).
+        for (i, p) in paths.iter_mut().enumerate() {
+            let next = step(
+                scene,
+                cfg,
+                p,
+                &rays,
+                hits[i],
+                i,
+                values,
+                &mut shadow_rays,
+                &mut pending,
+            );
+            alive.push(next.is_some());
+            if let Some(r) = next {
+                next_rays.push(r);
+            }
+        }
+        let mut k = 0;
+        paths.retain(|_| {
+            k += 1;
+            alive[k - 1]
+        });
+        if !shadow_rays.is_empty() {
+            counts.shadow += shadow_rays.len() as u64;
+            blocked.clear();
+            blocked.resize(shadow_rays.len(), false);
+            tracer.occluded(&shadow_rays, &mut blocked);
+            for (q, &b) in pending.iter().zip(&blocked) {
+                if !b {
+                    values[q.slot as usize] += q.value;
+                }
+            }
+        }
+        std::mem::swap(&mut rays, &mut next_rays);
+    }
+    Some(())
+}
+
+/// One vertex of path `p`: its hit of ray `i`, emission, next-event estimation and the next
+/// direction. Returns the next ray, or `None` when the path ends.
+#[allow(clippy::too_many_arguments)]
+#[inline]
+fn step(
+    scene: &Scene,
+    cfg: &PtConfig,
+    p: &mut Path,
+    rays: &RayBatch,
+    hit: Hit,
+    i: usize,
+    values: &mut [Vec3],
+    shadow_rays: &mut RayBatch,
+    pending: &mut Vec<Pending>,
+) -> Option<neumann_kernels::Ray> {
+    let lights = &scene.lights;
+    let ray = rays.get(i);
+    let slot = p.slot as usize;
+    if !hit.is_hit() {
+        values[slot] += p.beta * scene.background;
+        return None;
+    }
+    let depth = p.depth + 1;
+    let s = scene.surface(hit.prim, ray.origin, ray.dir, hit.t);
+    let wo = -ray.dir;
+    // Emission, weighted against the light sampling that could have found it.
+    if let Some(j) = s.light {
+        let le = lights.list[j].emission;
+        let w = if cfg.nee && !p.prev_delta && p.depth > 0 {
+            let pl = if p.prev_light == j as u32 {
+                0.0
+            } else {
+                lights.pdf(j, p.prev_x, s.x)
+            };
+            power_heuristic(p.prev_pdf, pl)
+        } else {
+            1.0
+        };
+        values[slot] += p.beta * le * w;
+    }
+    if depth >= cfg.max_depth {
+        return None;
+    }
+    let mat = scene.material_of(hit.prim);
+    // Next-event estimation.
+    if cfg.nee && !mat.is_delta() && !lights.is_empty() {
+        let j = lights.choose(p.rng.f32());
+        let u = [p.rng.f32(), p.rng.f32()];
+        if s.light != Some(j)
+            && let Some(ls) = lights.sample_one(j, s.x, u)
+        {
+            let f = mat.eval(wo, ls.wi, s.n);
+            if f != Vec3::ZERO {
+                let pb = mat.pdf(wo, ls.wi, s.n, cfg.sampling);
+                let w = power_heuristic(ls.pdf, pb);
+                let value = p.beta * f * ls.emission * (ls.wi.dot(s.n).abs() * w / ls.pdf);
+                let err_y = scene.light_point_err(j, ls.point);
+                if value.max_element() > 0.0
+                    && let Some(r) = shadow_ray(s.x, s.n, s.err, ls.point, err_y)
+                {
+                    shadow_rays.push(r);
+                    pending.push(Pending {
+                        slot: p.slot,
+                        value,
+                    });
+                }
+            }
+        }
+    }
+    // Continue the path.
+    let bs = mat.sample(wo, s.n, &mut p.rng, cfg.sampling, Transport::Radiance)?;
+    p.beta *= bs.weight;
+    if depth >= cfg.rr_start {
+        let q = p.beta.max_element().min(0.95);
+        if !(p.rng.f32() < q) {
+            return None;
+        }
+        p.beta /= q;
+    }
+    if !(p.beta.max_element() > 0.0) {
+        return None;
+    }
+    p.depth = depth;
+    p.prev_pdf = bs.pdf;
+    p.prev_delta = bs.delta;
+    p.prev_x = s.x;
+    p.prev_light = light_id(s.light);
+    Some(spawn(s.x, s.n, s.err, bs.wi))
+}

@@ -1,0 +1,178 @@
+//! Rendering a scene: tiles × passes of samples, in parallel, into a [`Film`].
+//!
+//! The image is cut into 16×16 tiles; samples are taken in passes of a few per pixel, each
+//! pass a parallel loop over tiles whose results are added to the film in tile order.
+//! Because every sample owns its random stream and is added in sample order, the image
+//! depends only on (scene, settings, seed, number of samples): not on the thread count, the
+//! pass size, or the backend.
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Instant;
+
+use rayon::prelude::*;
+
+use crate::film::Film;
+use crate::integrator::RayCounts;
+use crate::integrator::pt::{self, PtConfig, Tile};
+use crate::scene::Scene;
+use crate::tracer::Backend;
+
+/// Side of a tile in pixels.
+pub const TILE: u32 = 16;
+
+/// Paths per tile and pass the pass size aims for (so waves fill many packets).
+const PATHS_PER_TILE: u32 = 2048;
+
+/// How long to render.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Budget {
+    /// Exactly this many samples per pixel.
+    Spp(u32),
+    /// Passes until this many seconds have passed (at least one pass).
+    Seconds(f64),
+}
+
+/// Everything a render needs besides the scene.
+#[derive(Clone, Debug)]
+pub struct Job {
+    pub backend: Backend,
+    pub threads: usize,
+    pub seed: u64,
+    pub budget: Budget,
+    pub pt: PtConfig,
+}
+
+/// What a render produced.
+#[derive(Clone, Debug)]
+pub struct Output {
+    pub film: Film,
+    pub rays: RayCounts,
+    pub seconds: f64,
+    /// CPU time of the process during the render, where the OS reports it.
+    pub cpu_seconds: Option<f64>,
+    /// Stopped early by the stop flag.
+    pub interrupted: bool,
+    /// Completed passes × samples per pass (the spp every pixel has, if not interrupted).
+    pub spp: u32,
+}
+
+/// The tiles covering a `width × height` image, row by row.
+pub fn tiles(width: u32, height: u32) -> Vec<Tile> {
+    let mut v = Vec::new();
+    for y0 in (0..height).step_by(TILE as usize) {
+        for x0 in (0..width).step_by(TILE as usize) {
+            v.push(Tile {
+                x0,
+                y0,
+                w: TILE.min(width - x0),
+                h: TILE.min(height - y0),
+            });
+        }
+    }
+    v
+}
+
+/// CPU seconds used by this process so far (Linux: /proc/self/stat), if known.
+pub fn process_cpu_seconds() -> Option<f64> {
+    let stat = std::fs::read_to_string("/proc/self/stat").ok()?;
+    // Fields after the command name (which is in parentheses and may contain spaces).
+    let rest = &stat[stat.rfind(')')? + 2..];
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    // utime and stime are fields 14 and 15 of the full line, 12 and 13 here (0-based 11, 12).
+    let ticks: f64 = f.get(11)?.parse::<f64>().ok()? + f.get(12)?.parse::<f64>().ok()?;
+    Some(ticks / 100.0) // USER_HZ is 100 on Linux
+}
+
+/// Renders `scene`. `progress(samples_done, samples_total)` is called after every tile
+/// (total is 0 for a time budget). `stop` ends the render at the next wave; the film then
+/// holds every completed tile-pass.
+pub fn render(
+    scene: &Scene,
+    job: &Job,
+    stop: &AtomicBool,
+    progress: &(dyn Fn(u64, u64) + Sync),
+) -> anyhow::Result<Output> {
+    let (w, h) = (scene.camera.width, scene.camera.height);
+    let tiles = tiles(w, h);
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(job.threads)
+        .build()?;
+    let geometry = &scene.geometry;
+    let tracer = job.backend.tracer(geometry);
+    let per_pass = (PATHS_PER_TILE / (TILE * TILE)).max(1);
+    let mut film = Film::new(w, h);
+    let mut rays = RayCounts::default();
+    let pixels = w as u64 * h as u64;
+    let total = match job.budget {
+        Budget::Spp(n) => n as u64 * pixels,
+        Budget::Seconds(_) => 0,
+    };
+    let done = std::sync::atomic::AtomicU64::new(0);
+    let start = Instant::now();
+    let cpu0 = process_cpu_seconds();
+    let mut spp = 0u32;
+    let mut interrupted = false;
+    loop {
+        let n = match job.budget {
+            Budget::Spp(target) => per_pass.min(target - spp),
+            Budget::Seconds(limit) => {
+                let elapsed = start.elapsed().as_secs_f64();
+                if spp > 0 && elapsed >= limit {
+                    break;
+                }
+                // Start with one sample per pixel, then size passes to about a quarter of
+                // the time left, so the budget is kept to within a small fraction.
+                let n = if spp == 0 {
+                    1
+                } else {
+                    let per_spp = elapsed / spp as f64;
+                    (((limit - elapsed) / per_spp / 4.0) as u32).clamp(1, per_pass)
+                };
+                n.min(crate::scene::limits::MAX_SPP - spp)
+            }
+        };
+        if n == 0 {
+            break;
+        }
+        let results: Vec<Option<pt::TileSamples>> = pool.install(|| {
+            tiles
+                .par_iter()
+                .map(|&t| {
+                    let r =
+                        pt::render_tile(scene, tracer.as_ref(), &job.pt, t, spp, n, job.seed, stop);
+                    if r.is_some() {
+                        let d = done.fetch_add((t.w * t.h * n) as u64, Ordering::Relaxed);
+                        progress(d + (t.w * t.h * n) as u64, total);
+                    }
+                    r
+                })
+                .collect()
+        });
+        let finished: Vec<&pt::TileSamples> = results.iter().flatten().collect();
+        pool.install(|| film.add_tiles(&finished, TILE));
+        for r in &finished {
+            rays.add(&r.rays);
+        }
+        if results.iter().any(Option::is_none) {
+            interrupted = true;
+            break;
+        }
+        spp += n;
+        if stop.load(Ordering::Relaxed) {
+            interrupted = true;
+            break;
+        }
+    }
+    let cpu_seconds = match (cpu0, process_cpu_seconds()) {
+        (Some(a), Some(b)) => Some(b - a),
+        _ => None,
+    };
+    Ok(Output {
+        film,
+        rays,
+        seconds: start.elapsed().as_secs_f64(),
+        cpu_seconds,
+        interrupted,
+        spp,
+    })
+}

@@ -1,0 +1,154 @@
+//! Warps from the unit square to directions, with their densities (per steradian).
+
+use std::f32::consts::{FRAC_1_PI, PI, TAU};
+
+use glam::Vec3;
+
+/// An orthonormal basis `(t, b, n)` around the unit vector `n` (Duff et al. 2017).
+#[inline]
+pub fn basis(n: Vec3) -> (Vec3, Vec3) {
+    let sign = 1.0f32.copysign(n.z);
+    let a = -1.0 / (sign + n.z);
+    let b = n.x * n.y * a;
+    (
+        Vec3::new(1.0 + sign * n.x * n.x * a, sign * b, -sign * n.x),
+        Vec3::new(b, sign + n.y * n.y * a, -n.y),
+    )
+}
+
+/// `local` (z up) expressed in the frame whose z axis is `n`.
+#[inline]
+pub fn to_world(local: Vec3, n: Vec3) -> Vec3 {
+    let (t, b) = basis(n);
+    t * local.x + b * local.y + n * local.z
+}
+
+/// `(sin x, cos x)` through `wide`'s polynomial (no libm call; a few ulp).
+#[inline]
+pub fn sin_cos(x: f32) -> (f32, f32) {
+    let (s, c) = wide::f32x4::splat(x).sin_cos();
+    (s.as_array()[0], c.as_array()[0])
+}
+
+/// Cosine-weighted direction on the hemisphere around +z; density `cos θ / π`.
+#[inline]
+pub fn cosine_hemisphere(u: [f32; 2]) -> Vec3 {
+    let r = u[0].sqrt();
+    let (s, c) = sin_cos(TAU * u[1]);
+    Vec3::new(r * c, r * s, (1.0 - u[0]).max(0.0).sqrt())
+}
+
+#[inline]
+pub fn cosine_hemisphere_pdf(cos: f32) -> f32 {
+    cos.max(0.0) * FRAC_1_PI
+}
+
+/// Uniform direction on the hemisphere around +z; density `1 / 2π`.
+#[inline]
+pub fn uniform_hemisphere(u: [f32; 2]) -> Vec3 {
+    let z = u[0];
+    let r = (1.0 - z * z).max(0.0).sqrt();
+    let (s, c) = sin_cos(TAU * u[1]);
+    Vec3::new(r * c, r * s, z)
+}
+
+pub const UNIFORM_HEMISPHERE_PDF: f32 = 0.5 * FRAC_1_PI;
+
+/// Uniform direction on the unit sphere; density `1 / 4π`.
+#[inline]
+pub fn uniform_sphere(u: [f32; 2]) -> Vec3 {
+    let z = 1.0 - 2.0 * u[0];
+    let r = (1.0 - z * z).max(0.0).sqrt();
+    let (s, c) = sin_cos(TAU * u[1]);
+    Vec3::new(r * c, r * s, z)
+}
+
+pub const UNIFORM_SPHERE_PDF: f32 = 0.25 * FRAC_1_PI;
+
+/// The power heuristic (β = 2) weight of a strategy with density `a` against one with `b`.
+#[inline]
+pub fn power_heuristic(a: f32, b: f32) -> f32 {
+    let (a2, b2) = (a * a, b * b);
+    if a2 == 0.0 {
+        return 0.0;
+    }
+    if !(b2 < f32::INFINITY) || !(a2 < f32::INFINITY) {
+        return if a >= b { 1.0 } else { 0.0 };
+    }
+    a2 / (a2 + b2)
+}
+
+/// Mirror reflection of `w` about the unit normal `n`.
+#[inline]
+pub fn reflect(w: Vec3, n: Vec3) -> Vec3 {
+    2.0 * w.dot(n) * n - w
+}
+
+/// Angle between two unit vectors, accurate for small angles too.
+#[inline]
+pub fn angle_between(a: Vec3, b: Vec3) -> f32 {
+    a.cross(b).length().atan2(a.dot(b))
+}
+
+/// `1 - cos θmax` of the cone a sphere of radius `r` subtends from distance `d > r`,
+/// without cancellation for small spheres: `sin²/(1 + cos)`.
+#[inline]
+pub fn one_minus_cos_cone(r: f64, d: f64) -> f64 {
+    let sin2 = (r / d) * (r / d);
+    let cos = (1.0 - sin2).max(0.0).sqrt();
+    sin2 / (1.0 + cos)
+}
+
+pub const INV_PI: f32 = FRAC_1_PI;
+pub const PI_F: f32 = PI;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn basis_is_orthonormal() {
+        for n in [
+            Vec3::Z,
+            -Vec3::Z,
+            Vec3::X,
+            Vec3::new(0.3, -0.4, 0.866).normalize(),
+        ] {
+            let (t, b) = basis(n);
+            for (x, y) in [(t, b), (t, n), (b, n)] {
+                assert!(x.dot(y).abs() < 1e-6);
+            }
+            for v in [t, b] {
+                assert!((v.length() - 1.0).abs() < 1e-6);
+            }
+            assert!(t.cross(b).dot(n) > 0.999, "right-handed");
+        }
+    }
+
+    #[test]
+    fn sin_cos_matches_libm() {
+        for i in 0..10_000 {
+            let x = i as f32 * (TAU / 10_000.0);
+            let (s, c) = sin_cos(x);
+            assert!(
+                (s - x.sin()).abs() < 1e-6 && (c - x.cos()).abs() < 1e-6,
+                "{x}"
+            );
+        }
+    }
+
+    #[test]
+    fn small_angles_are_accurate() {
+        let a = Vec3::Z;
+        let b = Vec3::new(1e-5f32.sin(), 0.0, 1e-5f32.cos());
+        assert!((angle_between(a, b) - 1e-5).abs() < 1e-9);
+    }
+
+    #[test]
+    fn power_heuristic_limits() {
+        assert_eq!(power_heuristic(1.0, 0.0), 1.0);
+        assert_eq!(power_heuristic(0.0, 1.0), 0.0);
+        assert!((power_heuristic(1.0, 1.0) - 0.5).abs() < 1e-7);
+        assert_eq!(power_heuristic(f32::INFINITY, 1.0), 1.0);
+    }
+}
