@@ -263,6 +263,9 @@ fn render_cmd(a: RenderArgs) -> Result<i32> {
         .chain(a.hdr.iter().map(|p| (p.clone(), true)))
         .collect();
     for (p, hdr) in &outputs {
+        if p.is_dir() {
+            bail!("{}: is a directory", p.display());
+        }
         let want = if *hdr {
             image::ImageFormat::OpenExr
         } else {
@@ -394,7 +397,6 @@ fn progress_bar(quiet: bool, budget: Budget) -> Option<indicatif::ProgressBar> {
     }
     Some(b)
 }
-
 
 /// The CPU's model name, from /proc/cpuinfo where there is one.
 pub fn cpu_model() -> String {

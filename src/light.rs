@@ -19,6 +19,7 @@ pub struct SphereLight {
     pub centre: DVec3,
     pub radius: f64,
     pub emission: Vec3,
+    inv_radius: f64,
 }
 
 /// All lights, with a selection distribution proportional to power
@@ -67,6 +68,7 @@ impl Lights {
                     centre: s.centre,
                     radius: s.radius,
                     emission: s.emission,
+                    inv_radius: 1.0 / s.radius,
                 });
                 // Power up to a constant; floor the luminance so a pure-blue light counts.
                 let lum =
@@ -116,50 +118,69 @@ impl Lights {
     /// Samples light `j` as seen from `x`. `None` if `x` lies on the light's surface (a
     /// point never samples the light it sits on) or the sample degenerates.
     pub fn sample_one(&self, j: usize, x: Vec3, u: [f32; 2]) -> Option<LightSample> {
+        // f64 throughout (a radius-600 light 600 away and a radius-1e-3 light 100 away both
+        // need it), with as few divisions and square roots as the construction allows: this
+        // runs once per shading point.
         let l = &self.list[j];
-        let (c, r) = (l.centre, l.radius);
+        let (c, r, inv_r) = (l.centre, l.radius, l.inv_radius);
         let x64 = x.as_dvec3();
         let to_c = c - x64;
-        let dc = to_c.length();
-        let (u0, u1) = (u[0] as f64, u[1] as f64);
-        let rel = (dc - r).abs() / r;
-        if rel < 1e-5 {
+        let inv_dc = 1.0 / to_c.length();
+        let dc = to_c.length_squared() * inv_dc;
+        if ((dc - r) * inv_r).abs() < 1e-5 {
             return None; // on the surface
         }
-        let (point, normal, pdf_w) = if dc > r {
-            // Uniform in the cone: cos θ between 1 and cos θmax.
-            let omc = crate::sampling::one_minus_cos_cone(r, dc);
-            let cos_max = 1.0 - omc;
+        let u0 = u[0] as f64;
+        let (sp, cp) = crate::sampling::sin_cos(std::f32::consts::TAU * u[1]);
+        let (sp, cp) = (sp as f64, cp as f64);
+        let (point, normal, pdf_w, wi, dist) = if dc > r {
+            // Uniform in the cone: 1 - cos θ uniform in [0, 1 - cos θmax].
+            let sin_max = r * inv_dc;
+            let sin2_max = sin_max * sin_max;
+            let omc = sin2_max / (1.0 + (1.0 - sin2_max).max(0.0).sqrt());
             let one_minus_cos = u0 * omc;
             let cos_t = 1.0 - one_minus_cos;
             let sin2_t = (one_minus_cos * (2.0 - one_minus_cos)).max(0.0);
-            // Distance to the near intersection and the angle α at the centre.
-            let ds = dc * cos_t - (r * r - dc * dc * sin2_t).max(0.0).sqrt();
-            let cos_a = ((dc * dc + r * r - ds * ds) / (2.0 * dc * r)).clamp(-1.0, 1.0);
+            // The angle α at the centre between -w and the sampled point, in the form of
+            // pbrt-v4 that stays accurate for tiny lights (no dc² - ds² cancellation).
+            let dc_r = dc * inv_r; // 1 / sin θmax
+            let cos_a = (sin2_t * dc_r + cos_t * (1.0 - sin2_t * dc_r * dc_r).max(0.0).sqrt())
+                .clamp(-1.0, 1.0);
             let sin_a = (1.0 - cos_a * cos_a).max(0.0).sqrt();
-            let phi = TAU * u1;
-            let w = to_c / dc;
+            let w = to_c * inv_dc;
             let (t, b) = basis64(w);
-            let n = (t * (sin_a * phi.cos()) + b * (sin_a * phi.sin()) - w * cos_a).normalize();
-            let _ = cos_max;
-            (c + n * r, n, 1.0 / (TAU * omc))
+            let n = t * (sin_a * cp) + b * (sin_a * sp) - w * cos_a;
+            let p = c + n * r;
+            let d = p - x64;
+            let inv_dist = 1.0 / d.length();
+            (
+                p,
+                n,
+                1.0 / (TAU * omc),
+                d * inv_dist,
+                d.length_squared() * inv_dist,
+            )
         } else {
             // Inside: uniform over the area.
             let z = 1.0 - 2.0 * u0;
             let s = (1.0 - z * z).max(0.0).sqrt();
-            let phi = TAU * u1;
-            let n = DVec3::new(s * phi.cos(), s * phi.sin(), z);
+            let n = DVec3::new(s * cp, s * sp, z);
             let p = c + n * r;
             let d = p - x64;
             let dist2 = d.length_squared();
-            let cos_l = n.dot(d).abs() / dist2.sqrt();
+            let inv_dist = 1.0 / dist2.sqrt();
+            let cos_l = n.dot(d).abs() * inv_dist;
             if cos_l <= 0.0 {
                 return None;
             }
-            (p, n, dist2 / (cos_l * 4.0 * PI * r * r))
+            (
+                p,
+                n,
+                dist2 / (cos_l * 4.0 * PI * r * r),
+                d * inv_dist,
+                dist2 * inv_dist,
+            )
         };
-        let d = point - x64;
-        let dist = d.length();
         if !(dist > 0.0 && pdf_w.is_finite() && pdf_w > 0.0) {
             return None;
         }
@@ -167,7 +188,7 @@ impl Lights {
             light: j,
             point: point.as_vec3(),
             normal: normal.as_vec3(),
-            wi: (d / dist).as_vec3(),
+            wi: wi.as_vec3(),
             dist: dist as f32,
             pdf: (pdf_w * self.pmf[j] as f64) as f32,
             emission: l.emission,

@@ -133,3 +133,296 @@ fn help_describes_every_subcommand() {
         assert!(text.contains(flag), "bench --help lacks {flag}");
     }
 }
+
+/// A scratch directory for one test.
+fn scratch(name: &str) -> std::path::PathBuf {
+    let d = std::env::temp_dir().join(format!("neumann-cli-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+const GOOD: &str = r#"[render]
+width = 8
+height = 6
+spp = 2
+
+[camera]
+eye = [0.0, 1.0, 4.0]
+look_at = [0.0, 1.0, 0.0]
+fov = 40.0
+
+[materials.white]
+type = "diffuse"
+albedo = [0.8, 0.8, 0.8]
+
+[[sphere]]
+centre = [0.0, 1.0, 0.0]
+radius = 1.0
+material = "white"
+emission = [1.0, 1.0, 1.0]
+
+[[plane]]
+point = [0.0, 0.0, 0.0]
+normal = [0.0, 1.0, 0.0]
+material = "white"
+"#;
+
+#[test]
+fn render_writes_png_exr_and_stats() {
+    let d = scratch("ok");
+    let scene = d.join("s.toml");
+    std::fs::write(&scene, GOOD).unwrap();
+    let (png, exr, stats) = (d.join("a.png"), d.join("a.exr"), d.join("s.json"));
+    let out = neumann(&[
+        "render",
+        scene.to_str().unwrap(),
+        "-o",
+        png.to_str().unwrap(),
+        "--hdr",
+        exr.to_str().unwrap(),
+        "--stats-json",
+        stats.to_str().unwrap(),
+        "--spp",
+        "3",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let (w, h, rgb) = neumann::image_io::read_linear(&exr).unwrap();
+    assert_eq!((w, h), (8, 6));
+    assert!(rgb.iter().all(|v| v.is_finite()) && rgb.iter().any(|&v| v > 0.0));
+    assert_eq!(neumann::image_io::read_linear(&png).unwrap().0, 8);
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
+    for key in [
+        "spp",
+        "seconds",
+        "samples_per_s",
+        "rays",
+        "mrays_per_s",
+        "invalid_samples",
+        "backend",
+        "method",
+        "threads",
+        "width",
+        "height",
+    ] {
+        assert!(s.get(key).is_some(), "stats lack {key}: {s}");
+    }
+    assert_eq!(s["spp"], 3.0);
+    assert_eq!(s["invalid_samples"], 0);
+    assert_eq!(s["method"], "pt");
+    assert_eq!(s["rays"]["camera"], 8 * 6 * 3);
+    let err = String::from_utf8(out.stderr).unwrap();
+    assert!(
+        err.contains("Mrays/s") && err.contains("samples/s"),
+        "{err}"
+    );
+    // Nothing else in the directory: no temporary files left behind.
+    let names: Vec<String> = std::fs::read_dir(&d)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(names.len(), 4, "{names:?}");
+}
+
+#[test]
+fn bad_scenes_and_arguments_exit_2_naming_the_place_and_write_nothing() {
+    let d = scratch("bad");
+    let cases: Vec<(&str, String, Vec<&str>)> = vec![
+        (
+            "truncated",
+            GOOD[..GOOD.len() / 2].to_string() + "[[sph",
+            vec![":"],
+        ),
+        (
+            "negative radius",
+            GOOD.replace("radius = 1.0", "radius = -1.0"),
+            vec![":17:10:", "sphere[0].radius must be > 0, got -1"],
+        ),
+        (
+            "typo",
+            GOOD.replace("radius = 1.0", "radus = 1.0"),
+            vec![":17:1:", "unknown field `radus`", "did you mean `radius`?"],
+        ),
+        (
+            "undefined material",
+            GOOD.replace(
+                "material = \"white\"\nemission",
+                "material = \"whit\"\nemission",
+            ),
+            vec![
+                ":18:",
+                "sphere[0].material `whit` is not defined; did you mean `white`?",
+            ],
+        ),
+        (
+            "unknown material type",
+            GOOD.replace("\"diffuse\"", "\"difuse\""),
+            vec![
+                ":12:",
+                "unknown variant `difuse`",
+                "did you mean `diffuse`?",
+            ],
+        ),
+        (
+            "nan",
+            GOOD.replace("fov = 40.0", "fov = nan"),
+            vec![":9:7:", "camera.fov"],
+        ),
+        (
+            "inf centre",
+            GOOD.replace("centre = [0.0, 1.0, 0.0]", "centre = [0.0, inf, 0.0]"),
+            vec![":16:", "sphere[0].centre must be finite, got inf"],
+        ),
+        (
+            "zero normal",
+            GOOD.replace("normal = [0.0, 1.0, 0.0]", "normal = [0.0, 0.0, 0.0]"),
+            vec![":23:", "plane[0].normal must not be zero"],
+        ),
+        (
+            "parallel up",
+            GOOD.replace("fov = 40.0", "fov = 40.0\nup = [0.0, 0.0, 1.0]"),
+            vec![":10:", "camera.up is parallel to the view direction"],
+        ),
+        (
+            "degenerate camera",
+            GOOD.replace("look_at = [0.0, 1.0, 0.0]", "look_at = [0.0, 1.0, 4.0]"),
+            vec![":8:", "camera.look_at must differ from camera.eye"],
+        ),
+        (
+            "emitting plane",
+            GOOD.replace(
+                "normal = [0.0, 1.0, 0.0]",
+                "normal = [0.0, 1.0, 0.0]\nemission = [1.0, 1.0, 1.0]",
+            ),
+            vec![":24:", "plane[0].emission: planes cannot emit light"],
+        ),
+        (
+            "albedo > 1",
+            GOOD.replace("albedo = [0.8, 0.8, 0.8]", "albedo = [0.8, 1.8, 0.8]"),
+            vec![":11:", "materials.white.albedo must be <= 1"],
+        ),
+        (
+            "huge image",
+            GOOD.replace("width = 8", "width = 100000"),
+            vec![":2:9:", "render.width must be in 1..=16384"],
+        ),
+    ];
+    for (what, src, needles) in cases {
+        let scene = d.join("bad.toml");
+        std::fs::write(&scene, &src).unwrap();
+        let png = d.join("out.png");
+        let out = neumann(&[
+            "render",
+            scene.to_str().unwrap(),
+            "-o",
+            png.to_str().unwrap(),
+        ]);
+        let err = String::from_utf8(out.stderr).unwrap();
+        assert_eq!(out.status.code(), Some(2), "{what}: {err}");
+        assert!(
+            err.contains(scene.to_str().unwrap()),
+            "{what}: the message must name the file: {err}"
+        );
+        for n in needles {
+            assert!(err.contains(n), "{what}: expected {n:?} in {err}");
+        }
+        assert!(!png.exists(), "{what}: an output file was written");
+    }
+    // Bad arguments and unwritable outputs.
+    let scene = d.join("good.toml");
+    std::fs::write(&scene, GOOD).unwrap();
+    let s = scene.to_str().unwrap();
+    let missing = d.join("no-such-dir").join("x.png");
+    let png = d.join("x.png");
+    let p = png.to_str().unwrap();
+    for (args, needle) in [
+        (
+            vec!["render", "/no/such/scene.toml"],
+            "/no/such/scene.toml: cannot read",
+        ),
+        (
+            vec!["render", s, "-o", missing.to_str().unwrap()],
+            "cannot write here",
+        ),
+        (
+            vec!["render", s, "-o", d.to_str().unwrap()],
+            "is a directory",
+        ),
+        (vec!["render", s, "-o", "x.jpg"], "unsupported image type"),
+        (vec!["render", s, "-o", p, "--spp", "0"], "--spp must be in"),
+        (
+            vec!["render", s, "-o", p, "--time", "0"],
+            "--time must be a positive",
+        ),
+        (
+            vec!["render", s, "-o", p, "--width", "0"],
+            "--width must be in",
+        ),
+        (
+            vec!["render", s, "-o", p, "--max-depth", "0"],
+            "--max-depth must be in",
+        ),
+        (
+            vec!["render", s, "-o", p, "--backend", "gpu"],
+            "invalid value 'gpu'",
+        ),
+    ] {
+        let out = neumann(&args);
+        let err = String::from_utf8(out.stderr).unwrap();
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+        assert!(
+            err.contains(needle),
+            "{args:?}: expected {needle:?} in {err}"
+        );
+        assert!(!png.exists() && !missing.exists(), "{args:?}: wrote a file");
+    }
+}
+
+#[test]
+fn ctrl_c_stops_and_still_writes_the_image() {
+    let d = scratch("int");
+    let scene = d.join("s.toml");
+    std::fs::write(
+        &scene,
+        GOOD.replace("width = 8", "width = 64")
+            .replace("height = 6", "height = 48"),
+    )
+    .unwrap();
+    let png = d.join("a.png");
+    let stats = d.join("s.json");
+    let child = Command::new(env!("CARGO_BIN_EXE_neumann"))
+        .args([
+            "render",
+            scene.to_str().unwrap(),
+            "-o",
+            png.to_str().unwrap(),
+            "--stats-json",
+            stats.to_str().unwrap(),
+            "--spp",
+            "1000000",
+        ])
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(700));
+    let kill = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(kill.success());
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8(out.stderr).unwrap();
+    assert_eq!(out.status.code(), Some(130), "{err}");
+    assert!(err.contains("interrupted: the image holds"), "{err}");
+    assert!(png.exists(), "the image was not written");
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
+    assert_eq!(s["interrupted"], true);
+    let spp = s["spp"].as_f64().unwrap();
+    assert!(spp > 0.0 && spp < 1_000_000.0, "{spp}");
+}

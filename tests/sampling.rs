@@ -1,0 +1,418 @@
+//! Every sampled distribution against its density (chi-square goodness of fit), and the
+//! glossy lobe's energy conservation and reciprocity.
+
+mod common;
+
+use std::f64::consts::{PI, TAU};
+
+use common::{chi2, chi2_z};
+use glam::{DVec3, Vec3};
+use neumann::light::Lights;
+use neumann::material::{GaussianLobe, Material, Sampling, Transport, fresnel};
+use neumann::rng::Rng;
+use neumann::sampling::{angle_between, basis, reflect, to_world};
+use neumann::scene::SphereObj;
+
+/// Bins directions by (cos θ, φ) in the frame of `axis`, `nt × np` bins over
+/// cos θ ∈ [zmin, 1] (directions below go to an "elsewhere" bin), and compares with
+/// `density` (per steradian, in world directions) integrated over each bin by the midpoint
+/// rule on a 24×24 grid. Returns the Wilson–Hilferty z of the chi-square.
+#[allow(clippy::too_many_arguments)]
+fn fit_range(
+    axis: Vec3,
+    zmin: f64,
+    n: u64,
+    nt: usize,
+    np: usize,
+    mut sample: impl FnMut(&mut Rng) -> Option<Vec3>,
+    density: impl Fn(Vec3) -> f64,
+) -> f64 {
+    let (t, b) = basis(axis);
+    let span = 1.0 - zmin;
+    let bin = |w: Vec3| {
+        let l = Vec3::new(w.dot(t), w.dot(b), w.dot(axis));
+        let zf = (l.z as f64 - zmin) / span;
+        if zf < 0.0 {
+            return None;
+        }
+        let ct = (zf * nt as f64).floor().clamp(0.0, nt as f64 - 1.0) as usize;
+        let phi = (l.y as f64).atan2(l.x as f64).rem_euclid(TAU);
+        let cp = (phi / TAU * np as f64).floor().clamp(0.0, np as f64 - 1.0) as usize;
+        Some(ct * np + cp)
+    };
+    let mut counts = vec![0u64; nt * np];
+    let mut rng = Rng::seeded(0xC41);
+    for _ in 0..n {
+        if let Some(i) = sample(&mut rng).and_then(bin) {
+            counts[i] += 1;
+        }
+    }
+    let sub = 24;
+    let mut prob = vec![0.0; nt * np];
+    for (i, p) in prob.iter_mut().enumerate() {
+        let (ct, cp) = (i / np, i % np);
+        let (dz, dphi) = (span / nt as f64, TAU / np as f64);
+        for a in 0..sub {
+            for c in 0..sub {
+                let z = zmin + (ct as f64 + (a as f64 + 0.5) / sub as f64) * dz;
+                let phi = (cp as f64 + (c as f64 + 0.5) / sub as f64) * dphi;
+                let s = (1.0 - z * z).max(0.0).sqrt();
+                let l = DVec3::new(s * phi.cos(), s * phi.sin(), z);
+                let w = (t.as_dvec3() * l.x + b.as_dvec3() * l.y + axis.as_dvec3() * l.z).as_vec3();
+                *p += density(w) * dz * dphi / (sub * sub) as f64;
+            }
+        }
+    }
+    let (c2, dof) = chi2(&counts, &prob, n);
+    chi2_z(c2, dof)
+}
+
+fn fit(
+    axis: Vec3,
+    n: u64,
+    nt: usize,
+    np: usize,
+    sample: impl FnMut(&mut Rng) -> Option<Vec3>,
+    density: impl Fn(Vec3) -> f64,
+) -> f64 {
+    fit_range(axis, -1.0, n, nt, np, sample, density)
+}
+
+const N: u64 = 400_000;
+
+#[test]
+fn cosine_sampling_fits() {
+    let n = Vec3::new(0.2, 0.9, -0.3).normalize();
+    let m = Material::Diffuse {
+        albedo: Vec3::splat(0.5),
+    };
+    let wo = Vec3::new(0.5, 0.7, 0.1).normalize();
+    let z = fit(
+        n,
+        N,
+        20,
+        20,
+        |r| {
+            m.sample(wo, n, r, Sampling::Importance, Transport::Radiance)
+                .map(|s| s.wi)
+        },
+        |w| m.pdf(wo, w, n, Sampling::Importance) as f64,
+    );
+    println!("cosine: z = {z:.2}");
+    assert!(z < 4.0, "z = {z}");
+    // And uniform hemisphere sampling.
+    let z = fit(
+        n,
+        N,
+        20,
+        20,
+        |r| {
+            m.sample(wo, n, r, Sampling::Uniform, Transport::Radiance)
+                .map(|s| s.wi)
+        },
+        |w| m.pdf(wo, w, n, Sampling::Uniform) as f64,
+    );
+    assert!(z < 4.0, "uniform: z = {z}");
+}
+
+/// The Gaussian lobe around an axis, over the whole sphere: binned in θ (not cos θ) near
+/// the axis, because narrow lobes live within a few σ of it.
+fn lobe_z(sigma_deg: f32, axis: Vec3) -> f64 {
+    let lobe = GaussianLobe::new(sigma_deg.to_radians());
+    let (nt, np) = (24usize, 12usize);
+    let tmax = (6.0 * sigma_deg.to_radians() as f64).min(PI);
+    let mut counts = vec![0u64; nt * np];
+    let (t, b) = basis(axis);
+    let mut rng = Rng::seeded(5);
+    for _ in 0..N {
+        let w = to_world(lobe.sample(&mut rng).unwrap(), axis);
+        let theta = angle_between(w, axis) as f64;
+        if theta >= tmax {
+            continue;
+        }
+        let phi = (w.dot(b) as f64).atan2(w.dot(t) as f64).rem_euclid(TAU);
+        let i = ((theta / tmax * nt as f64) as usize).min(nt - 1) * np
+            + ((phi / TAU * np as f64) as usize).min(np - 1);
+        counts[i] += 1;
+    }
+    // Expected: ∫ k(θ) sin θ dθ dφ per bin (Simpson in θ).
+    let mut prob = vec![0.0; nt * np];
+    for it in 0..nt {
+        let (a, c) = (
+            it as f64 * tmax / nt as f64,
+            (it + 1) as f64 * tmax / nt as f64,
+        );
+        let m = 64;
+        let h = (c - a) / m as f64;
+        let g = |x: f64| lobe.density(x as f32) as f64 * x.sin();
+        let mut s = g(a) + g(c);
+        for k in 1..m {
+            s += g(a + k as f64 * h) * if k % 2 == 1 { 4.0 } else { 2.0 };
+        }
+        let ring = s * h / 3.0 * TAU;
+        for ip in 0..np {
+            prob[it * np + ip] = ring / np as f64;
+        }
+    }
+    let (c2, dof) = chi2(&counts, &prob, N);
+    chi2_z(c2, dof)
+}
+
+#[test]
+fn gaussian_lobe_sampling_fits_at_normal_and_grazing_incidence() {
+    let n = Vec3::Y;
+    for sigma in [0.01f32, 1.0, 5.0, 20.0, 60.0, 90.0] {
+        for incidence in [0.0f32, 60.0, 89.0] {
+            // The lobe axis is the mirror direction of wo.
+            let a = incidence.to_radians();
+            let wo = Vec3::new(a.sin(), a.cos(), 0.0);
+            let axis = reflect(wo, n);
+            let z = lobe_z(sigma, axis);
+            println!("lobe sigma {sigma}° incidence {incidence}°: z = {z:.2}");
+            assert!(z < 4.0, "sigma {sigma}, incidence {incidence}: z = {z}");
+        }
+    }
+    // In world coordinates too (tests the frame), and Material::pdf against the sampler.
+    for (sigma, incidence) in [(20.0f32, 0.0f32), (20.0, 80.0), (45.0, 85.0)] {
+        let a = incidence.to_radians();
+        let wo = Vec3::new(a.sin(), a.cos(), 0.0);
+        let m = Material::Glossy {
+            albedo: Vec3::ONE,
+            lobe: GaussianLobe::new(sigma.to_radians()),
+        };
+        let GaussianLobeOf(lobe) = GaussianLobeOf::of(&m);
+        let axis = reflect(wo, n);
+        let z = fit(
+            n,
+            N,
+            24,
+            24,
+            |r| Some(to_world(lobe.sample(r)?, axis)),
+            |w| m.pdf(wo, w, n, Sampling::Importance) as f64,
+        );
+        println!("glossy world frame sigma {sigma}° incidence {incidence}°: z = {z:.2}");
+        assert!(z < 4.0, "z = {z}");
+        let mut rng = Rng::seeded(9);
+        for _ in 0..1000 {
+            if let Some(s) = m.sample(wo, n, &mut rng, Sampling::Importance, Transport::Radiance) {
+                let p = m.pdf(wo, s.wi, n, Sampling::Importance);
+                assert!((s.pdf - p).abs() <= 1e-4 * p, "{} vs {p}", s.pdf);
+            }
+        }
+    }
+}
+
+struct GaussianLobeOf(GaussianLobe);
+impl GaussianLobeOf {
+    fn of(m: &Material) -> Self {
+        match m {
+            Material::Glossy { lobe, .. } => GaussianLobeOf(*lobe),
+            _ => unreachable!(),
+        }
+    }
+}
+
+#[test]
+fn glossy_lobe_conserves_energy_and_is_reciprocal() {
+    let n = Vec3::Z;
+    for sigma in [0.01f32, 1.0, 10.0, 30.0, 60.0, 90.0] {
+        let m = Material::Glossy {
+            albedo: Vec3::ONE,
+            lobe: GaussianLobe::new(sigma.to_radians()),
+        };
+        for incidence in [0.0f32, 30.0, 60.0, 80.0, 89.0] {
+            let a = incidence.to_radians();
+            let wo = Vec3::new(a.sin(), 0.0, a.cos());
+            // Single-bounce furnace: the albedo ∫ f cos dωi, by importance sampling and,
+            // independently, by uniform hemisphere sampling of eval().
+            let mut rng = Rng::seeded(sigma.to_bits() as u64 ^ incidence.to_bits() as u64);
+            let k = 40_000;
+            let (mut s, mut s2) = (0.0f64, 0.0f64);
+            for _ in 0..k {
+                let v = m
+                    .sample(wo, n, &mut rng, Sampling::Importance, Transport::Radiance)
+                    .map_or(0.0, |b| b.weight.x as f64);
+                s += v;
+                s2 += v * v;
+            }
+            let mean = s / k as f64;
+            let se = ((s2 / k as f64 - mean * mean).max(0.0) / k as f64).sqrt();
+            println!("glossy albedo sigma {sigma}° at {incidence}°: {mean:.4} ± {se:.4}");
+            assert!(mean <= 1.0 + 4.0 * se + 1e-6, "energy gain: {mean} ± {se}");
+            assert!(mean > 0.0);
+            if sigma >= 10.0 {
+                let (mut u, mut u2) = (0.0f64, 0.0f64);
+                for _ in 0..k {
+                    let b = m
+                        .sample(wo, n, &mut rng, Sampling::Uniform, Transport::Radiance)
+                        .unwrap();
+                    let v = b.weight.x as f64;
+                    u += v;
+                    u2 += v * v;
+                }
+                let um = u / k as f64;
+                let use_ = ((u2 / k as f64 - um * um).max(0.0) / k as f64).sqrt();
+                let z = (um - mean).abs() / (se * se + use_ * use_).sqrt();
+                assert!(z < 4.0, "uniform {um} ± {use_} vs importance {mean} ± {se}");
+            }
+        }
+        // Reciprocity: f(wo, wi) = f(wi, wo).
+        let mut rng = Rng::seeded(77);
+        for _ in 0..10_000 {
+            let h = |r: &mut Rng| {
+                let z = r.f32();
+                let p = r.f32() * std::f32::consts::TAU;
+                let s = (1.0 - z * z).sqrt();
+                Vec3::new(s * p.cos(), s * p.sin(), z)
+            };
+            let (a, b) = (h(&mut rng), h(&mut rng));
+            let (f1, f2) = (m.eval(a, b, n).x, m.eval(b, a, n).x);
+            assert!((f1 - f2).abs() <= 1e-4 * f1.max(f2) + 1e-30, "{f1} vs {f2}");
+        }
+    }
+}
+
+#[test]
+fn sphere_light_sampling_fits_from_outside_and_inside() {
+    let sphere = |c: DVec3, r: f64| SphereObj {
+        centre: c,
+        radius: r,
+        material: 0,
+        emission: Vec3::ONE,
+    };
+    for (c, r, x) in [
+        (DVec3::new(0.0, 3.0, 0.0), 1.0, Vec3::ZERO),
+        (DVec3::new(0.0, 3.0, 0.0), 0.01, Vec3::ZERO),
+        (DVec3::new(1.0, 0.5, 0.0), 1.2, Vec3::new(1.1, 1.6, 0.0)), // x just outside
+        (DVec3::new(0.0, 0.0, 0.0), 2.0, Vec3::new(0.3, -0.5, 0.8)), // x inside
+    ] {
+        let lights = Lights::new(&[sphere(c, r)]);
+        let axis = (c - x.as_dvec3()).normalize_or(DVec3::Y).as_vec3();
+        let dc = (c - x.as_dvec3()).length();
+        let z = if dc > r {
+            // From outside, directions must be uniform in the cone the light subtends:
+            // u = (1 - cos θ)/(1 - cos θmax) and φ uniform. θ comes from the accurate
+            // small-angle formula, since the cone of a tiny light is ~1e-3 rad wide.
+            let omc = neumann::sampling::one_minus_cos_cone(r, dc);
+            let (nu, np) = (20usize, 16usize);
+            let mut counts = vec![0u64; nu * np];
+            let (t, b) = basis(axis);
+            let mut rng = Rng::seeded(31);
+            for _ in 0..N {
+                let w = lights.sample_one(0, x, [rng.f32(), rng.f32()]).unwrap().wi;
+                let theta = angle_between(w, axis) as f64;
+                let u = 2.0 * (theta / 2.0).sin().powi(2) / omc;
+                assert!(u <= 1.0 + 1e-3, "outside the cone: u = {u}");
+                let phi = (w.dot(b) as f64).atan2(w.dot(t) as f64).rem_euclid(TAU);
+                let i = ((u * nu as f64) as usize).min(nu - 1) * np
+                    + ((phi / TAU * np as f64) as usize).min(np - 1);
+                counts[i] += 1;
+            }
+            let prob = vec![1.0 / (nu * np) as f64; nu * np];
+            let (c2, dof) = chi2(&counts, &prob, N);
+            chi2_z(c2, dof)
+        } else {
+            fit(
+                axis,
+                N,
+                30,
+                16,
+                |rng| {
+                    lights
+                        .sample_one(0, x, [rng.f32(), rng.f32()])
+                        .map(|s| s.wi)
+                },
+                |w| {
+                    // Density of direction w: the pdf at the point where w leaves the sphere.
+                    let (o, d) = (x.as_dvec3(), w.as_dvec3());
+                    let f = o - c;
+                    let b = f.dot(d);
+                    let disc = b * b - (f.dot(f) - r * r);
+                    let t = -b + disc.max(0.0).sqrt();
+                    lights.pdf(0, x, (o + d * t).as_vec3()) as f64
+                },
+            )
+        };
+        println!("light r={r} at {c:?} from {x:?}: z = {z:.2}");
+        assert!(z < 4.0, "z = {z}");
+        // The reported pdf equals pdf() for the sampled point, and the point is on the sphere.
+        let mut rng = Rng::seeded(4);
+        for _ in 0..1000 {
+            let s = lights.sample_one(0, x, [rng.f32(), rng.f32()]).unwrap();
+            let p = lights.pdf(0, x, s.point);
+            assert!((s.pdf - p).abs() <= 1e-3 * p, "{} vs {p}", s.pdf);
+            assert!(((s.point.as_dvec3() - c).length() - r).abs() < 1e-5 * (1.0 + r));
+        }
+    }
+}
+
+#[test]
+fn glass_chooses_reflection_with_fresnel_probability_and_obeys_snell() {
+    let n = Vec3::Y;
+    let ior = 1.5f32;
+    let m = Material::Glass {
+        ior,
+        tint: Vec3::ONE,
+    };
+    let mut counts = Vec::new();
+    let mut prob = Vec::new();
+    let k = 20_000u64;
+    let mut rng = Rng::seeded(21);
+    for (i, deg) in [0.0f32, 20.0, 40.0, 60.0, 75.0, 85.0].iter().enumerate() {
+        for inside in [false, true] {
+            let a = deg.to_radians();
+            let wo = if inside {
+                Vec3::new(a.sin(), -a.cos(), 0.0) // leaving the glass: below the surface
+            } else {
+                Vec3::new(a.sin(), a.cos(), 0.0)
+            };
+            let (eta_i, eta_t) = if inside { (ior, 1.0) } else { (1.0, ior) };
+            let c = a.cos();
+            let sin2_t = (eta_i / eta_t).powi(2) * (1.0 - c * c);
+            let f = if sin2_t >= 1.0 {
+                1.0
+            } else {
+                fresnel(c, (1.0 - sin2_t).sqrt(), eta_i, eta_t)
+            };
+            let mut refl = 0u64;
+            for _ in 0..k {
+                let s = m
+                    .sample(wo, n, &mut rng, Sampling::Importance, Transport::Radiance)
+                    .unwrap();
+                assert!(s.delta);
+                if s.wi.dot(n) * wo.dot(n) > 0.0 {
+                    refl += 1;
+                    assert!((s.wi - reflect(wo, if inside { -n } else { n })).length() < 1e-5);
+                } else {
+                    // Snell: η_i sin θi = η_t sin θt, and the radiance scale (η_i/η_t)².
+                    let sin_t = s.wi.cross(n).length();
+                    assert!(
+                        (eta_i * a.sin() - eta_t * sin_t).abs() < 1e-4,
+                        "{deg}° {inside}"
+                    );
+                    let scale = (eta_i / eta_t).powi(2);
+                    assert!((s.weight.x - scale).abs() < 1e-5);
+                    let imp = m.sample(
+                        wo,
+                        n,
+                        &mut Rng::seeded(1),
+                        Sampling::Importance,
+                        Transport::Importance,
+                    );
+                    let _ = imp;
+                }
+            }
+            let _ = i;
+            counts.push(refl);
+            counts.push(k - refl);
+            prob.push(f as f64 / 12.0);
+            prob.push((1.0 - f as f64) / 12.0);
+        }
+    }
+    let total = k * 12;
+    let (c2, _) = chi2(&counts, &prob, total);
+    // 12 independent binomials: 12 degrees of freedom.
+    let z = chi2_z(c2, 12.0);
+    println!("glass: chi2 {c2:.1}, z = {z:.2}");
+    assert!(z < 4.0, "z = {z}");
+}
