@@ -16,10 +16,10 @@ use neumann::tracer::Backend;
 fn renders(c: &mut Criterion) {
     let (w, h) = (256, 192);
     for (file, nee, spp) in [
-        ("smallpt.toml", false, 4),
-        ("smallpt.toml", true, 4),
-        ("cornell.toml", true, 4),
-        ("many.toml", true, 1),
+        ("smallpt.toml", false, 16),
+        ("smallpt.toml", true, 16),
+        ("cornell.toml", true, 16),
+        ("many.toml", true, 2),
     ] {
         let path = Path::new(env!("CARGO_MANIFEST_DIR"))
             .join("scenes")
