@@ -1,5 +1,6 @@
 //! Integrators, each written once over the [`crate::tracer::Tracer`] seam.
 
+pub mod mis;
 pub mod pt;
 
 use glam::Vec3;
