@@ -1,7 +1,9 @@
 //! The BDPT weights of all strategies that can make a path sum to one, and each equals the
-#![allow(clippy::needless_range_loop)] // vertex indices are the point of these loops
 //! weight computed by brute force from the explicit per-vertex densities (Veach's formula),
 //! for the power and balance heuristics and the paper's uniform weighting.
+
+// Vertex indices are the point of these loops.
+#![allow(clippy::needless_range_loop)]
 
 use glam::{DVec3, Vec3};
 use neumann::integrator::mis::{self, MisMode, SubpathMis};
