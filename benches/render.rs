@@ -36,17 +36,17 @@ fn renders(c: &mut Criterion) {
         g.warm_up_time(Duration::from_millis(500));
         g.measurement_time(Duration::from_secs(3));
         for backend in [Backend::Scalar, Backend::Packet] {
-            let job = Job {
+            let job = Job::pt(
                 backend,
-                threads: 2,
-                seed: 1,
-                budget: Budget::Spp(spp),
-                pt: PtConfig {
+                2,
+                1,
+                Budget::Spp(spp),
+                PtConfig {
                     max_depth: scene.render.max_depth,
                     nee,
                     ..PtConfig::default()
                 },
-            };
+            );
             let stop = AtomicBool::new(false);
             g.bench_with_input(BenchmarkId::new(backend.name(), spp), &spp, |b, _| {
                 b.iter(|| render(&scene, &job, &stop, &|_, _| {}).expect("render"))

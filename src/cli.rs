@@ -1,7 +1,7 @@
 //! Command-line interface (clap derive). `main.rs` only parses and calls [`run`].
 
 use std::io::{IsTerminal, Write};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use anyhow::{Context, Result, bail};
@@ -9,7 +9,9 @@ use clap::{Parser, Subcommand};
 
 use crate::bench::{self, Kernel, RayKind, Settings};
 use crate::image_io;
+use crate::integrator::mis::MisMode;
 use crate::integrator::pt::PtConfig;
+use crate::integrator::{Method, strategy_of};
 use crate::material::Sampling;
 use crate::render::{self, Budget, Job};
 use crate::scene::{Scene, limits};
@@ -82,6 +84,22 @@ pub struct RenderArgs {
     /// Image height [default: the scene's render.height].
     #[arg(long)]
     pub height: Option<u32>,
+    /// Integration method: path tracing, light tracing, or bidirectional path tracing.
+    #[arg(long, value_enum, default_value_t = Method::Pt)]
+    pub method: Method,
+    /// MIS heuristic of BDPT (uniform = the paper's equal weighting of the strategies that
+    /// could have made each path).
+    #[arg(long, value_enum, default_value_t = MisMode::Power)]
+    pub mis: MisMode,
+    /// Write one EXR per BDPT strategy (s, t) into this directory (s{s}_t{t}.exr, paths of
+    /// up to 6 segments), and a PNG contact sheet (rows: path length 1, 2, … from the top;
+    /// columns: s = 0, 1, … from the left).
+    #[arg(long)]
+    pub strategies: Option<PathBuf>,
+    /// With --strategies, also write each strategy's unweighted contribution
+    /// (s{s}_t{t}_unweighted.exr).
+    #[arg(long, requires = "strategies")]
+    pub strategies_unweighted: bool,
     /// Intersection backend; all give the same image.
     #[arg(long, value_enum, default_value_t = Backend::Packet)]
     pub backend: Backend,
@@ -94,7 +112,8 @@ pub struct RenderArgs {
     /// Longest path in segments (1 = emitters seen directly) [default: the scene's].
     #[arg(long)]
     pub max_depth: Option<u32>,
-    /// Next-event estimation (light sampling) combined with BSDF sampling by MIS.
+    /// Next-event estimation (light sampling) combined with BSDF sampling by MIS (path
+    /// tracing only; BDPT always uses it as one of its strategies).
     #[arg(long, value_enum, default_value_t = OnOff::On)]
     pub nee: OnOff,
     /// How diffuse and glossy BSDFs draw directions.
@@ -180,6 +199,7 @@ fn install_ctrlc() {
 pub struct Summary {
     pub scene: String,
     pub method: &'static str,
+    pub mis: Option<MisMode>,
     pub backend: Backend,
     pub threads: usize,
     pub width: u32,
@@ -191,6 +211,8 @@ pub struct Summary {
     pub samples_per_s: f64,
     pub rays: crate::integrator::RayCounts,
     pub mrays_per_s: f64,
+    /// Fraction of shadow rays that travelled in full 8-wide packets.
+    pub shadow_full_packet_fraction: f64,
     pub invalid_samples: u64,
     pub interrupted: bool,
     pub seed: u64,
@@ -285,18 +307,28 @@ fn render_cmd(a: RenderArgs) -> Result<i32> {
     if let Some(p) = &a.stats_json {
         image_io::check_writable(p)?;
     }
+    if let Some(d) = &a.strategies {
+        if a.method == Method::Pt {
+            bail!("--strategies needs --method bdpt or lt (the path tracer has no (s, t) split)");
+        }
+        std::fs::create_dir_all(d).with_context(|| format!("{}: cannot create", d.display()))?;
+        image_io::check_writable(&d.join("contact.png"))?;
+    }
     let scene = scene.with_size(w, h);
     let job = Job {
         backend: a.backend,
         threads,
         seed: a.seed.unwrap_or(scene.render.seed),
         budget,
+        method: a.method,
         pt: PtConfig {
             max_depth,
             nee: a.nee == OnOff::On,
             sampling: a.bsdf_sampling,
             ..PtConfig::default()
         },
+        mis: a.mis,
+        strategies: a.strategies.as_ref().map(|_| STRATEGY_MAX_LEN),
     };
     install_ctrlc();
     let bar = progress_bar(a.quiet, budget);
@@ -316,12 +348,16 @@ fn render_cmd(a: RenderArgs) -> Result<i32> {
         let bytes = image_io::encode_for(p, &rgb, w, h, exposure)?;
         image_io::write_atomic(p, &bytes)?;
     }
+    if let Some(dir) = &a.strategies {
+        write_strategies(&out.film, dir, a.strategies_unweighted, exposure)?;
+    }
     let (min, max, total) = out.film.sample_counts();
     let pixels = (w as u64 * h as u64) as f64;
     let rays = out.rays;
     let summary = Summary {
         scene: a.scene.display().to_string(),
-        method: "pt",
+        method: a.method.name(),
+        mis: (a.method == Method::Bdpt).then_some(a.mis),
         backend: a.backend,
         threads,
         width: w,
@@ -332,6 +368,11 @@ fn render_cmd(a: RenderArgs) -> Result<i32> {
         samples_per_s: total as f64 / out.seconds,
         rays,
         mrays_per_s: rays.total() as f64 / out.seconds / 1e6,
+        shadow_full_packet_fraction: if rays.shadow > 0 {
+            rays.shadow_in_full_packets as f64 / rays.shadow as f64
+        } else {
+            0.0
+        },
         invalid_samples: out.film.invalid,
         interrupted: out.interrupted,
         seed: job.seed,
@@ -360,9 +401,11 @@ fn render_cmd(a: RenderArgs) -> Result<i32> {
             .collect();
         writeln!(
             err,
-            "{}: {w}×{h}, {:.1} spp, {:.2} s ({}), {:.3} M samples/s, rays: {} camera, {} \
-             bounce, {} shadow, {:.1} Mrays/s, {} invalid samples -> {}",
+            "{} ({}): {w}×{h}, {:.1} spp, {:.2} s ({}), {:.3} M samples/s, rays: {} camera, {} \
+             bounce, {} light, {} shadow ({:.1}% in full packets), {:.1} Mrays/s, {} invalid \
+             samples -> {}",
             summary.scene,
+            summary.method,
             summary.spp,
             summary.seconds,
             match summary.cpu_seconds {
@@ -372,13 +415,57 @@ fn render_cmd(a: RenderArgs) -> Result<i32> {
             summary.samples_per_s / 1e6,
             rays.camera,
             rays.bounce,
+            rays.light,
             rays.shadow,
+            100.0 * summary.shadow_full_packet_fraction,
             summary.mrays_per_s,
             summary.invalid_samples,
             names.join(", ")
         )?;
     }
     Ok(if out.interrupted { EXIT_INTERRUPTED } else { 0 })
+}
+
+/// Longest path covered by the per-strategy images of `--strategies`.
+pub const STRATEGY_MAX_LEN: u32 = 6;
+
+/// Writes the per-strategy EXRs and a PNG contact sheet (rows: path length; columns: s).
+fn write_strategies(
+    film: &crate::film::Film,
+    dir: &Path,
+    unweighted: bool,
+    exposure: f32,
+) -> Result<()> {
+    let st = film
+        .strategies
+        .as_ref()
+        .context("no strategy images were recorded")?;
+    let (w, h) = (film.width, film.height);
+    let rows = st.max_len;
+    let cols = st.max_len + 1;
+    let gap = 2;
+    let mut sheet = image::RgbImage::new(cols * (w + gap), rows * (h + gap));
+    for i in 0..st.count() {
+        let (s, t) = strategy_of(i);
+        let rgb = film.strategy_rgb(i, true).expect("recorded");
+        image_io::write_atomic(
+            &dir.join(format!("s{s}_t{t}.exr")),
+            &image_io::encode_exr(&rgb, w, h)?,
+        )?;
+        if unweighted {
+            let raw = film.strategy_rgb(i, false).expect("recorded");
+            image_io::write_atomic(
+                &dir.join(format!("s{s}_t{t}_unweighted.exr")),
+                &image_io::encode_exr(&raw, w, h)?,
+            )?;
+        }
+        let png = image::load_from_memory(&image_io::encode_png(&rgb, w, h, exposure)?)?.to_rgb8();
+        let (cx, cy) = (s * (w + gap), (s + t - 2) * (h + gap));
+        image::imageops::replace(&mut sheet, &png, cx as i64, cy as i64);
+    }
+    let mut bytes = std::io::Cursor::new(Vec::new());
+    sheet.write_to(&mut bytes, image::ImageFormat::Png)?;
+    image_io::write_atomic(&dir.join("contact.png"), bytes.get_ref())
 }
 
 fn progress_bar(quiet: bool, budget: Budget) -> Option<indicatif::ProgressBar> {

@@ -1,10 +1,32 @@
 //! The film: box-filtered pixels accumulated in f64 (sum, sum of squares and count per
 //! pixel), so that 10^5 samples of a pixel add up without drift and the standard error of
-//! every pixel is known.
+//! every pixel is known; plus a splat buffer for light tracing (contributions that land on
+//! any pixel, normalised by the number of light subpaths per pixel), and optionally one
+//! image per BDPT strategy.
 
 use glam::{DVec3, Vec3};
 
-use crate::integrator::pt::TileSamples;
+use crate::integrator::{TileSamples, strategy_count, strategy_of};
+
+/// Per-strategy images: weighted and unweighted sums, camera-side and splatted.
+#[derive(Clone, Debug)]
+pub struct StrategyFilms {
+    /// Longest path the images cover.
+    pub max_len: u32,
+    weighted: Vec<Vec<DVec3>>,
+    unweighted: Vec<Vec<DVec3>>,
+}
+
+impl StrategyFilms {
+    pub fn count(&self) -> usize {
+        self.weighted.len()
+    }
+
+    /// (s, t) of image `i`.
+    pub fn strategy(&self, i: usize) -> (u32, u32) {
+        strategy_of(i)
+    }
+}
 
 #[derive(Clone, Debug)]
 pub struct Film {
@@ -15,6 +37,10 @@ pub struct Film {
     count: Vec<u32>,
     /// Samples discarded because they were NaN or infinite.
     pub invalid: u64,
+    splat: Vec<DVec3>,
+    /// Light subpaths traced (for a bidirectional method: one per pixel sample).
+    pub light_paths: u64,
+    pub strategies: Option<StrategyFilms>,
 }
 
 /// A band of whole image rows of a film, starting at row `y0`.
@@ -62,7 +88,91 @@ impl Film {
             sum2: vec![DVec3::ZERO; n],
             count: vec![0; n],
             invalid: 0,
+            splat: vec![DVec3::ZERO; n],
+            light_paths: 0,
+            strategies: None,
         }
+    }
+
+    /// Also keeps one image per strategy of paths up to `max_len` segments.
+    pub fn with_strategies(mut self, max_len: u32) -> Film {
+        let n = self.count.len();
+        let k = strategy_count(max_len);
+        self.strategies = Some(StrategyFilms {
+            max_len,
+            weighted: vec![vec![DVec3::ZERO; n]; k],
+            unweighted: vec![vec![DVec3::ZERO; n]; k],
+        });
+        self
+    }
+
+    /// Adds what a tile contributes beyond its own pixels: splats onto any pixel, the light
+    /// subpath count, and per-strategy records. Sequential, in the order given.
+    pub fn add_splats(&mut self, t: &TileSamples) {
+        self.light_paths += t.light_paths;
+        for s in &t.splats {
+            if s.value.is_finite() {
+                self.splat[s.pixel as usize] += s.value.as_dvec3();
+            } else {
+                self.invalid += 1;
+            }
+        }
+        if let Some(st) = &mut self.strategies {
+            let w = self.width as usize;
+            for r in &t.records {
+                let i = r.strategy as usize;
+                if i >= st.weighted.len() || !r.weighted.is_finite() || !r.unweighted.is_finite() {
+                    continue;
+                }
+                let pixel = if r.splat {
+                    r.target as usize
+                } else {
+                    let p = (r.target / t.n) as usize;
+                    (t.tile.y0 as usize + p / t.tile.w as usize) * w
+                        + t.tile.x0 as usize
+                        + p % t.tile.w as usize
+                };
+                st.weighted[i][pixel] += r.weighted.as_dvec3();
+                st.unweighted[i][pixel] += r.unweighted.as_dvec3();
+            }
+        }
+    }
+
+    /// The factor that turns a pixel's splat sum into radiance: pixels / light subpaths.
+    fn splat_scale(&self) -> f64 {
+        if self.light_paths == 0 {
+            0.0
+        } else {
+            self.len() as f64 / self.light_paths as f64
+        }
+    }
+
+    /// Image `i` of the per-strategy films (weighted or not), RGB interleaved.
+    pub fn strategy_rgb(&self, i: usize, weighted: bool) -> Option<Vec<f32>> {
+        let st = self.strategies.as_ref()?;
+        let (_, t) = strategy_of(i);
+        let buf = if weighted {
+            &st.weighted[i]
+        } else {
+            &st.unweighted[i]
+        };
+        let scale = self.splat_scale();
+        Some(
+            buf.iter()
+                .enumerate()
+                .flat_map(|(p, v)| {
+                    let v = if t == 1 {
+                        *v * scale
+                    } else {
+                        match self.count[p] {
+                            0 => DVec3::ZERO,
+                            c => *v / c as f64,
+                        }
+                    };
+                    v.as_vec3().to_array()
+                })
+                .collect(),
+        )
     }
 
     /// Adds one sample to pixel `i` (row-major); NaN/inf samples are counted and dropped.
@@ -143,15 +253,18 @@ impl Film {
         self.count[i]
     }
 
-    /// Mean of pixel `i` (zero for a pixel without samples).
+    /// The pixel's estimate: the mean of its own samples plus its splats (zero for a pixel
+    /// without samples).
     pub fn mean(&self, i: usize) -> DVec3 {
-        match self.count[i] {
+        let own = match self.count[i] {
             0 => DVec3::ZERO,
             n => self.sum[i] / n as f64,
-        }
+        };
+        own + self.splat[i] * self.splat_scale()
     }
 
-    /// Estimated variance of the mean of pixel `i` (sample variance / n).
+    /// Estimated variance of the mean of pixel `i`'s own samples (sample variance / n);
+    /// splats are not included (their variance is not per pixel).
     pub fn var_of_mean(&self, i: usize) -> DVec3 {
         let n = self.count[i] as f64;
         if n < 2.0 {

@@ -12,8 +12,10 @@ use std::time::Instant;
 use rayon::prelude::*;
 
 use crate::film::Film;
-use crate::integrator::RayCounts;
-use crate::integrator::pt::{self, PtConfig, Tile};
+use crate::integrator::bdpt::{self, BdptConfig};
+use crate::integrator::mis::MisMode;
+use crate::integrator::pt::{self, PtConfig};
+use crate::integrator::{Method, RayCounts, Tile, TileSamples};
 use crate::scene::Scene;
 use crate::tracer::Backend;
 
@@ -39,7 +41,40 @@ pub struct Job {
     pub threads: usize,
     pub seed: u64,
     pub budget: Budget,
+    pub method: Method,
+    /// Settings shared by all methods (max depth, NEE, BSDF sampling, RR) live here.
     pub pt: PtConfig,
+    /// MIS heuristic for BDPT.
+    pub mis: MisMode,
+    /// Keep one image per BDPT strategy of paths up to this many segments.
+    pub strategies: Option<u32>,
+}
+
+impl Job {
+    /// A path-tracing job with default settings.
+    pub fn pt(backend: Backend, threads: usize, seed: u64, budget: Budget, pt: PtConfig) -> Job {
+        Job {
+            backend,
+            threads,
+            seed,
+            budget,
+            method: Method::Pt,
+            pt,
+            mis: MisMode::Power,
+            strategies: None,
+        }
+    }
+
+    fn bdpt_config(&self) -> BdptConfig {
+        BdptConfig {
+            max_depth: self.pt.max_depth,
+            mis: self.mis,
+            sampling: self.pt.sampling,
+            rr_start: self.pt.rr_start,
+            light_only: self.method == Method::Lt,
+            record_strategies: self.strategies.is_some(),
+        }
+    }
 }
 
 /// What a render produced.
@@ -101,6 +136,10 @@ pub fn render(
     let tracer = job.backend.tracer(geometry);
     let per_pass = (PATHS_PER_TILE / (TILE * TILE)).max(1);
     let mut film = Film::new(w, h);
+    if let Some(len) = job.strategies {
+        film = film.with_strategies(len.min(job.pt.max_depth));
+    }
+    let bcfg = job.bdpt_config();
     let mut rays = RayCounts::default();
     let pixels = w as u64 * h as u64;
     let total = match job.budget {
@@ -134,12 +173,19 @@ pub fn render(
         if n == 0 {
             break;
         }
-        let results: Vec<Option<pt::TileSamples>> = pool.install(|| {
+        let results: Vec<Option<TileSamples>> = pool.install(|| {
             tiles
                 .par_iter()
                 .map(|&t| {
-                    let r =
-                        pt::render_tile(scene, tracer.as_ref(), &job.pt, t, spp, n, job.seed, stop);
+                    let tr = tracer.as_ref();
+                    let r = match job.method {
+                        Method::Pt => {
+                            pt::render_tile(scene, tr, &job.pt, t, spp, n, job.seed, stop)
+                        }
+                        Method::Lt | Method::Bdpt => {
+                            bdpt::render_tile(scene, tr, &bcfg, t, spp, n, job.seed, stop)
+                        }
+                    };
                     if r.is_some() {
                         let d = done.fetch_add((t.w * t.h * n) as u64, Ordering::Relaxed);
                         progress(d + (t.w * t.h * n) as u64, total);
@@ -148,9 +194,10 @@ pub fn render(
                 })
                 .collect()
         });
-        let finished: Vec<&pt::TileSamples> = results.iter().flatten().collect();
+        let finished: Vec<&TileSamples> = results.iter().flatten().collect();
         pool.install(|| film.add_tiles(&finished, TILE));
         for r in &finished {
+            film.add_splats(r);
             rays.add(&r.rays);
         }
         if results.iter().any(Option::is_none) {

@@ -1,5 +1,6 @@
 //! Integrators, each written once over the [`crate::tracer::Tracer`] seam.
 
+pub mod bdpt;
 pub mod mis;
 pub mod pt;
 
@@ -30,22 +31,125 @@ pub fn shadow_ray(x: Vec3, n: Vec3, err: f32, y: Vec3, err_y: f32) -> Option<Ray
     Some(Ray::new(o, d / dist, 0.0, tmax))
 }
 
+/// A rectangle of pixels.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Tile {
+    pub x0: u32,
+    pub y0: u32,
+    pub w: u32,
+    pub h: u32,
+}
+
+/// A contribution that lands on an arbitrary pixel (light tracing: a light subpath vertex
+/// seen by the camera), to be divided by the number of light subpaths per pixel.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Splat {
+    pub pixel: u32,
+    pub value: Vec3,
+}
+
+/// One contribution of one strategy, kept only when per-strategy images are asked for.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StrategyRecord {
+    /// Index of the strategy (see [`strategy_index`]).
+    pub strategy: u32,
+    /// A sample slot of the tile (camera-side strategies) or a pixel (splats).
+    pub target: u32,
+    pub splat: bool,
+    pub weighted: Vec3,
+    pub unweighted: Vec3,
+}
+
+/// Index of strategy (s, t) among all strategies of paths of at most `L` segments, ordered by
+/// path length `s + t - 1` and then by `s`: (0,2), (1,1), (0,3), (1,2), (2,1), …
+#[inline]
+pub fn strategy_index(s: u32, t: u32) -> usize {
+    let len = (s + t - 1) as usize;
+    (len - 1) * (len + 2) / 2 + s as usize
+}
+
+/// Number of strategies for paths of 1..=`max_len` segments.
+pub fn strategy_count(max_len: u32) -> usize {
+    let l = max_len as usize;
+    l * (l + 3) / 2
+}
+
+/// (s, t) of strategy index `i`.
+pub fn strategy_of(i: usize) -> (u32, u32) {
+    let mut len = 1;
+    while strategy_index(0, len as u32 + 2) <= i {
+        len += 1;
+    }
+    let s = i - strategy_index(0, len as u32 + 1);
+    (s as u32, (len + 1 - s) as u32)
+}
+
+/// The samples of one tile: `values[p * n + k]` is sample `first + k` of the tile's pixel
+/// `p` (row-major within the tile), plus light-tracing splats onto any pixel.
+#[derive(Clone, Debug, Default)]
+pub struct TileSamples {
+    pub tile: Tile,
+    pub first: u32,
+    pub n: u32,
+    pub values: Vec<Vec3>,
+    pub rays: RayCounts,
+    /// Splats in the order they were made.
+    pub splats: Vec<Splat>,
+    /// Light subpaths traced (one per sample of a bidirectional method, none for PT).
+    pub light_paths: u64,
+    pub records: Vec<StrategyRecord>,
+}
+
+/// Integration method.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Method {
+    /// Path tracing: camera → light, next-event estimation + BSDF sampling by MIS.
+    Pt,
+    /// Light tracing: light → camera, every non-specular vertex splatted to the camera.
+    Lt,
+    /// Bidirectional path tracing: every join of a light and a camera subpath, MIS-weighted.
+    Bdpt,
+}
+
+impl Method {
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::Pt => "pt",
+            Method::Lt => "lt",
+            Method::Bdpt => "bdpt",
+        }
+    }
+}
+
 /// Rays traced, by kind.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
 pub struct RayCounts {
     pub camera: u64,
     pub bounce: u64,
     pub shadow: u64,
+    /// Rays traced as light subpaths (emission and their bounces).
+    pub light: u64,
+    /// Shadow rays that travelled in full 8-wide packets.
+    pub shadow_in_full_packets: u64,
 }
 
 impl RayCounts {
     pub fn total(&self) -> u64 {
-        self.camera + self.bounce + self.shadow
+        self.camera + self.bounce + self.shadow + self.light
     }
 
     pub fn add(&mut self, o: &RayCounts) {
         self.camera += o.camera;
         self.bounce += o.bounce;
         self.shadow += o.shadow;
+        self.light += o.light;
+        self.shadow_in_full_packets += o.shadow_in_full_packets;
+    }
+
+    /// Counts a batch of `n` shadow rays (the last packet of a batch may be partial).
+    pub fn add_shadow_batch(&mut self, n: usize) {
+        self.shadow += n as u64;
+        self.shadow_in_full_packets += (n / 8 * 8) as u64;
     }
 }

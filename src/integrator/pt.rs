@@ -12,7 +12,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use glam::Vec3;
 use neumann_kernels::{Hit, RayBatch};
 
-use super::{RayCounts, shadow_ray, spawn};
+use super::{RayCounts, Tile, TileSamples, shadow_ray, spawn};
 use crate::material::{Sampling, Transport};
 use crate::rng::Rng;
 use crate::sampling::power_heuristic;
@@ -42,26 +42,6 @@ impl Default for PtConfig {
             rr_start: 3,
         }
     }
-}
-
-/// A rectangle of pixels.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct Tile {
-    pub x0: u32,
-    pub y0: u32,
-    pub w: u32,
-    pub h: u32,
-}
-
-/// The samples of one tile: `values[p * n + k]` is sample `first + k` of the tile's pixel
-/// `p` (row-major within the tile).
-#[derive(Clone, Debug)]
-pub struct TileSamples {
-    pub tile: Tile,
-    pub first: u32,
-    pub n: u32,
-    pub values: Vec<Vec3>,
-    pub rays: RayCounts,
 }
 
 /// One path in flight.
@@ -157,6 +137,7 @@ pub fn render_tile(
         n,
         values,
         rays: counts,
+        ..TileSamples::default()
     })
 }
 
@@ -218,7 +199,7 @@ fn trace(
             alive[k - 1]
         });
         if !shadow_rays.is_empty() {
-            counts.shadow += shadow_rays.len() as u64;
+            counts.add_shadow_batch(shadow_rays.len());
             blocked.clear();
             blocked.resize(shadow_rays.len(), false);
             tracer.occluded(&shadow_rays, &mut blocked);

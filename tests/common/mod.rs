@@ -5,6 +5,8 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
 
 use neumann::film::Film;
+use neumann::integrator::Method;
+use neumann::integrator::mis::MisMode;
 use neumann::integrator::pt::PtConfig;
 use neumann::render::{self, Budget, Job};
 use neumann::scene::Scene;
@@ -40,6 +42,8 @@ pub struct Opts {
     pub seed: u64,
     pub nee: bool,
     pub max_depth: Option<u32>,
+    pub method: Method,
+    pub mis: MisMode,
 }
 
 impl Default for Opts {
@@ -51,6 +55,8 @@ impl Default for Opts {
             seed: 1,
             nee: true,
             max_depth: None,
+            method: Method::Pt,
+            mis: MisMode::Power,
         }
     }
 }
@@ -61,11 +67,14 @@ pub fn render(scene: &Scene, o: Opts) -> Film {
         threads: o.threads,
         seed: o.seed,
         budget: Budget::Spp(o.spp),
+        method: o.method,
         pt: PtConfig {
             max_depth: o.max_depth.unwrap_or(scene.render.max_depth),
             nee: o.nee,
             ..PtConfig::default()
         },
+        mis: o.mis,
+        strategies: None,
     };
     let stop = AtomicBool::new(false);
     render::render(scene, &job, &stop, &|_, _| {}).unwrap().film
