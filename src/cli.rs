@@ -54,6 +54,22 @@ still writes the samples taken so far. Without -o or --hdr the PNG goes to SCENE
 .png, in the current directory."
     )]
     Render(RenderArgs),
+    /// Compare two images (EXR or PNG): RMSE, relative MSE, MAE, max error, means, NaN/inf.
+    Diff(DiffArgs),
+}
+
+#[derive(clap::Args, Debug)]
+pub struct DiffArgs {
+    /// The image to judge.
+    pub a: PathBuf,
+    /// The reference.
+    pub b: PathBuf,
+    /// ε of the relative MSE, mean((a − b)² / (b² + ε)).
+    #[arg(long, default_value_t = crate::metrics::RELMSE_EPSILON)]
+    pub epsilon: f64,
+    /// Print one JSON object instead of a table.
+    #[arg(long)]
+    pub json: bool,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
@@ -176,7 +192,38 @@ pub fn run(cli: Cli) -> Result<i32> {
         }
         Command::Bench(args) => bench_cmd(args),
         Command::Render(args) => render_cmd(args),
+        Command::Diff(args) => diff_cmd(args),
     }
+}
+
+fn diff_cmd(a: DiffArgs) -> Result<i32> {
+    if !(a.epsilon > 0.0 && a.epsilon.is_finite()) {
+        bail!("--epsilon must be a positive number, got {}", a.epsilon);
+    }
+    let (wa, ha, ia) = image_io::read_linear(&a.a)?;
+    let (wb, hb, ib) = image_io::read_linear(&a.b)?;
+    if (wa, ha) != (wb, hb) {
+        bail!(
+            "{} is {wa}×{ha} but {} is {wb}×{hb}: sizes must match",
+            a.a.display(),
+            a.b.display()
+        );
+    }
+    let m = crate::metrics::compare(&ia, &ib, wa, ha, a.epsilon);
+    let mut out = std::io::stdout().lock();
+    if a.json {
+        writeln!(out, "{}", serde_json::to_string(&m)?)?;
+    } else {
+        writeln!(out, "{} vs {} ({wa}×{ha})", a.a.display(), a.b.display())?;
+        writeln!(out, "rmse     {:.6e}", m.rmse)?;
+        writeln!(out, "relmse   {:.6e}  (ε = {})", m.relmse, a.epsilon)?;
+        writeln!(out, "mae      {:.6e}", m.mae)?;
+        writeln!(out, "max_abs  {:.6e}", m.max_abs)?;
+        writeln!(out, "mean     {:.6e} vs {:.6e}", m.mean_a, m.mean_b)?;
+        writeln!(out, "nan      {} vs {} pixels", m.nan_a, m.nan_b)?;
+        writeln!(out, "inf      {} vs {} pixels", m.inf_a, m.inf_b)?;
+    }
+    Ok(0)
 }
 
 /// Set by Ctrl-C; renders stop at the next wave.
