@@ -56,6 +56,71 @@ still writes the samples taken so far. Without -o or --hdr the PNG goes to SCENE
     Render(RenderArgs),
     /// Compare two images (EXR or PNG): RMSE, relative MSE, MAE, max error, means, NaN/inf.
     Diff(DiffArgs),
+    /// Error against time (or spp) for several methods and backends: CSV, charts, table.
+    #[command(
+        long_about = "Render a scene progressively with each (method, backend) pair, \
+measuring the error against a reference after every pass (passes grow geometrically, so the \
+checkpoints are log-spaced in time). Writes DIR/curve.csv (method,backend,seconds,spp,rays,\
+rmse,relmse), DIR/curve.svg and DIR/curve.png (log-log relative MSE against time or spp, \
+with a 1/x guide), and prints the time each series needs to reach --target and its \
+efficiency 1/(relMSE x seconds) relative to PT on the scalar backend. The budget is the \
+total, split evenly over the series. A reference rendered here uses another seed than the \
+curves and is cached in DIR under a hash of the scene file and the reference settings."
+    )]
+    Curve(CurveArgs),
+}
+
+#[derive(clap::Args, Debug)]
+pub struct CurveArgs {
+    /// The scene file.
+    pub scene: PathBuf,
+    /// Reference image (EXR) to measure against.
+    #[arg(long, conflicts_with = "reference_spp")]
+    pub reference: Option<PathBuf>,
+    /// Render (and cache) the reference at this many spp.
+    #[arg(long, default_value_t = 4096)]
+    pub reference_spp: u32,
+    /// Method of a rendered reference.
+    #[arg(long, value_enum, default_value_t = Method::Bdpt)]
+    pub reference_method: Method,
+    /// Methods, comma-separated.
+    #[arg(long, value_enum, value_delimiter = ',', default_value = "pt,lt,bdpt")]
+    pub methods: Vec<Method>,
+    /// Backends, comma-separated.
+    #[arg(
+        long,
+        value_enum,
+        value_delimiter = ',',
+        default_value = "scalar,packet"
+    )]
+    pub backends: Vec<Backend>,
+    /// Total render time in seconds, split evenly over the series.
+    #[arg(long, default_value_t = 30.0)]
+    pub budget: f64,
+    /// Worker threads [default: all cores].
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Output directory.
+    #[arg(long, default_value = "curve")]
+    pub out: PathBuf,
+    /// relMSE the table reports the time to reach.
+    #[arg(long, default_value_t = 1e-2)]
+    pub target: f64,
+    /// x axis of the chart.
+    #[arg(long, value_enum, default_value_t = crate::curve::XAxis::Time)]
+    pub x: crate::curve::XAxis,
+    /// Image width.
+    #[arg(long, default_value_t = 256)]
+    pub width: u32,
+    /// Image height.
+    #[arg(long, default_value_t = 192)]
+    pub height: u32,
+    /// Longest path in segments [default: the scene's].
+    #[arg(long)]
+    pub max_depth: Option<u32>,
+    /// Seed of the curves.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
 }
 
 #[derive(clap::Args, Debug)]
@@ -70,6 +135,10 @@ pub struct DiffArgs {
     /// Print one JSON object instead of a table.
     #[arg(long)]
     pub json: bool,
+    /// Write a false-colour map of the per-pixel error |a − b| (mean over channels), with
+    /// a colour bar, to this PNG.
+    #[arg(long)]
+    pub heatmap: Option<PathBuf>,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
@@ -178,6 +247,10 @@ pub struct BenchArgs {
     /// Print one JSON object per line instead of a table.
     #[arg(long)]
     pub json: bool,
+    /// Also chart Mrays/s against the number of spheres (closest hit, every layout, log x)
+    /// to this SVG; a PNG is written beside it.
+    #[arg(long)]
+    pub plot: Option<PathBuf>,
 }
 
 /// Process exit status for a run that completed but found a failed check.
@@ -193,7 +266,71 @@ pub fn run(cli: Cli) -> Result<i32> {
         Command::Bench(args) => bench_cmd(args),
         Command::Render(args) => render_cmd(args),
         Command::Diff(args) => diff_cmd(args),
+        Command::Curve(args) => curve_cmd(args),
     }
+}
+
+fn curve_cmd(a: CurveArgs) -> Result<i32> {
+    for (name, v) in [("--width", a.width), ("--height", a.height)] {
+        if v == 0 || v > limits::MAX_SIDE {
+            bail!("{name} must be in 1..={}, got {v}", limits::MAX_SIDE);
+        }
+    }
+    if !(a.budget > 0.0 && a.budget.is_finite()) {
+        bail!(
+            "--budget must be a positive number of seconds, got {}",
+            a.budget
+        );
+    }
+    if !(a.target > 0.0 && a.target.is_finite()) {
+        bail!("--target must be positive, got {}", a.target);
+    }
+    if a.reference_spp == 0 || a.reference_spp > limits::MAX_SPP {
+        bail!("--reference-spp must be in 1..={}", limits::MAX_SPP);
+    }
+    let scene = Scene::load(&a.scene)?;
+    let max_depth = a.max_depth.unwrap_or(scene.render.max_depth);
+    if max_depth == 0 || max_depth > limits::MAX_DEPTH {
+        bail!(
+            "--max-depth must be in 1..={}, got {max_depth}",
+            limits::MAX_DEPTH
+        );
+    }
+    let threads = a.threads.unwrap_or_else(rayon::current_num_threads);
+    if threads == 0 || threads > 1024 {
+        bail!("--threads must be in 1..=1024, got {threads}");
+    }
+    let settings = crate::curve::Settings {
+        scene: a.scene.clone(),
+        width: a.width,
+        height: a.height,
+        methods: a.methods.clone(),
+        backends: a.backends.clone(),
+        budget: a.budget,
+        threads,
+        out: a.out.clone(),
+        target: a.target,
+        x: a.x,
+        reference: match &a.reference {
+            Some(p) => crate::curve::Reference::File(p.clone()),
+            None => crate::curve::Reference::Render {
+                spp: a.reference_spp,
+                method: a.reference_method,
+            },
+        },
+        seed: a.seed,
+        max_depth,
+    };
+    let mut err = std::io::stderr().lock();
+    let points = crate::curve::run(&settings, &mut err)?;
+    let mut out = std::io::stdout().lock();
+    crate::curve::table(&points, a.target, &mut out)?;
+    writeln!(
+        out,
+        "-> {0}/curve.csv, {0}/curve.svg, {0}/curve.png",
+        a.out.display()
+    )?;
+    Ok(0)
 }
 
 fn diff_cmd(a: DiffArgs) -> Result<i32> {
@@ -209,7 +346,24 @@ fn diff_cmd(a: DiffArgs) -> Result<i32> {
             a.b.display()
         );
     }
+    if let Some(p) = &a.heatmap {
+        image_io::check_writable(p)?;
+    }
     let m = crate::metrics::compare(&ia, &ib, wa, ha, a.epsilon);
+    if let Some(p) = &a.heatmap {
+        let err: Vec<f32> = ia
+            .chunks(3)
+            .zip(ib.chunks(3))
+            .map(|(x, y)| (x.iter().zip(y).map(|(p, q)| (p - q).abs()).sum::<f32>()) / 3.0)
+            .collect();
+        crate::plot::heatmap(
+            p,
+            &err,
+            wa,
+            ha,
+            &format!("|a − b|: {} vs {}", a.a.display(), a.b.display()),
+        )?;
+    }
     let mut out = std::io::stdout().lock();
     if a.json {
         writeln!(out, "{}", serde_json::to_string(&m)?)?;
@@ -473,6 +627,48 @@ fn render_cmd(a: RenderArgs) -> Result<i32> {
     Ok(if out.interrupted { EXIT_INTERRUPTED } else { 0 })
 }
 
+/// Mrays/s against spheres for every layout (first thread count and kernel), log–log.
+fn bench_plot(svg: &Path, rows: &[bench::Row]) -> Result<()> {
+    use crate::plot::{LogLog, Series};
+    let Some(first) = rows.first() else {
+        bail!("nothing was measured");
+    };
+    let pick: Vec<&bench::Row> = rows
+        .iter()
+        .filter(|r| r.kernel == first.kernel && r.threads == first.threads)
+        .collect();
+    let line = |name: &str, colour: usize, f: fn(&bench::Row) -> f64| Series {
+        name: name.into(),
+        points: pick.iter().map(|r| (r.spheres as f64, f(r))).collect(),
+        dashed: false,
+        colour,
+    };
+    let series = vec![
+        line("packet (8 rays × 1 primitive)", 1, |r| r.packet_mrays),
+        line("wide (1 ray × 8 primitives)", 2, |r| r.wide_mrays),
+        line("scalar", 0, |r| r.scalar_mrays),
+    ];
+    let title = format!(
+        "{} hit, {} rays, {} planes, {} thread(s) — {}",
+        first.kernel,
+        first.rays,
+        first.planes,
+        first.threads,
+        neumann_kernels::simd_isa()
+    );
+    crate::plot::loglog(
+        svg,
+        &svg.with_extension("png"),
+        &LogLog {
+            title: &title,
+            x_label: "spheres",
+            y_label: "Mrays/s",
+            series: &series,
+            guide: None,
+        },
+    )
+}
+
 /// Longest path covered by the per-strategy images of `--strategies`.
 pub const STRATEGY_MAX_LEN: u32 = 6;
 
@@ -593,6 +789,10 @@ fn bench_cmd(a: BenchArgs) -> Result<i32> {
     let cells = (a.spheres.len() * a.kernel.len() * a.threads.len()) as f64;
     let budget = a.seconds / cells;
     let mut out = std::io::stdout().lock();
+    if let Some(p) = &a.plot {
+        image_io::check_writable(p)?;
+    }
+    let mut all_rows = Vec::new();
     let mut all_agree = true;
     for &threads in &a.threads {
         let pool = rayon::ThreadPoolBuilder::new()
@@ -640,6 +840,7 @@ fn bench_cmd(a: BenchArgs) -> Result<i32> {
             for &n in &s.spheres {
                 let row = bench::measure(&s, n, kernel, budget, &pool);
                 all_agree &= row.agree;
+                all_rows.push(row.clone());
                 if a.json {
                     writeln!(out, "{}", serde_json::to_string(&row)?)?;
                 } else {
@@ -672,6 +873,9 @@ fn bench_cmd(a: BenchArgs) -> Result<i32> {
             bench::PRETEST_FMA_OPS,
             peak * 8.0 / bench::PRETEST_FMA_OPS
         )?;
+    }
+    if let Some(p) = &a.plot {
+        bench_plot(p, &all_rows)?;
     }
     if !all_agree {
         eprintln!("error: the layouts disagree on some hit (see the agree column)");

@@ -81,7 +81,9 @@ mod tests {
 
     #[test]
     fn an_image_against_itself_is_exactly_zero() {
-        let a: Vec<f32> = (0..48).map(|i| (i as f32 * 0.37).sin().abs() * 5.0).collect();
+        let a: Vec<f32> = (0..48)
+            .map(|i| (i as f32 * 0.37).sin().abs() * 5.0)
+            .collect();
         let m = compare(&a, &a, 4, 4, RELMSE_EPSILON);
         assert_eq!((m.rmse, m.relmse, m.mae, m.max_abs), (0.0, 0.0, 0.0, 0.0));
         assert_eq!(m.mean_a, m.mean_b);

@@ -127,6 +127,30 @@ pub fn render(
     stop: &AtomicBool,
     progress: &(dyn Fn(u64, u64) + Sync),
 ) -> anyhow::Result<Output> {
+    render_observed(scene, job, stop, progress, &mut |_| {})
+}
+
+/// The state of a render after a pass, for [`render_observed`].
+pub struct Checkpoint<'a> {
+    pub film: &'a Film,
+    /// Samples per pixel so far.
+    pub spp: u32,
+    /// Render time so far, not counting time spent in the observer.
+    pub seconds: f64,
+    pub rays: RayCounts,
+}
+
+/// [`render`], calling `observe` after every completed pass. The time `observe` takes is not
+/// counted as render time (nor against a time budget). With a time budget, passes grow
+/// geometrically (each at most a quarter of the time so far), so checkpoints come at
+/// log-spaced times.
+pub fn render_observed(
+    scene: &Scene,
+    job: &Job,
+    stop: &AtomicBool,
+    progress: &(dyn Fn(u64, u64) + Sync),
+    observe: &mut dyn FnMut(&Checkpoint),
+) -> anyhow::Result<Output> {
     let (w, h) = (scene.camera.width, scene.camera.height);
     let tiles = tiles(w, h);
     let pool = rayon::ThreadPoolBuilder::new()
@@ -148,6 +172,9 @@ pub fn render(
     };
     let done = std::sync::atomic::AtomicU64::new(0);
     let start = Instant::now();
+    // Time spent in `observe`, taken off the clock.
+    let mut paused = 0.0f64;
+    let render_time = |paused: f64| start.elapsed().as_secs_f64() - paused;
     let cpu0 = process_cpu_seconds();
     let mut spp = 0u32;
     let mut interrupted = false;
@@ -155,17 +182,20 @@ pub fn render(
         let n = match job.budget {
             Budget::Spp(target) => per_pass.min(target - spp),
             Budget::Seconds(limit) => {
-                let elapsed = start.elapsed().as_secs_f64();
+                let elapsed = render_time(paused);
                 if spp > 0 && elapsed >= limit {
                     break;
                 }
-                // Start with one sample per pixel, then size passes to about a quarter of
-                // the time left, so the budget is kept to within a small fraction.
+                // Start with one sample per pixel, then size passes to at most a quarter of
+                // the time left (so the budget is kept to within a small fraction) and of
+                // the time so far (so passes, and checkpoints, grow geometrically).
                 let n = if spp == 0 {
                     1
                 } else {
                     let per_spp = elapsed / spp as f64;
-                    (((limit - elapsed) / per_spp / 4.0) as u32).clamp(1, per_pass)
+                    let left = (limit - elapsed) / per_spp / 4.0;
+                    let grow = elapsed / per_spp / 4.0;
+                    (left.min(grow) as u32).clamp(1, per_pass)
                 };
                 n.min(crate::scene::limits::MAX_SPP - spp)
             }
@@ -205,6 +235,14 @@ pub fn render(
             break;
         }
         spp += n;
+        let t_obs = Instant::now();
+        observe(&Checkpoint {
+            film: &film,
+            spp,
+            seconds: render_time(paused),
+            rays,
+        });
+        paused += t_obs.elapsed().as_secs_f64();
         if stop.load(Ordering::Relaxed) {
             interrupted = true;
             break;
@@ -217,7 +255,7 @@ pub fn render(
     Ok(Output {
         film,
         rays,
-        seconds: start.elapsed().as_secs_f64(),
+        seconds: render_time(paused),
         cpu_seconds,
         interrupted,
         spp,

@@ -426,3 +426,118 @@ fn ctrl_c_stops_and_still_writes_the_image() {
     let spp = s["spp"].as_f64().unwrap();
     assert!(spp > 0.0 && spp < 1_000_000.0, "{spp}");
 }
+
+#[test]
+fn curve_writes_csv_and_charts_that_agree_and_caches_its_reference() {
+    let d = scratch("curve");
+    let scene = d.join("s.toml");
+    std::fs::write(&scene, GOOD).unwrap();
+    let out = d.join("out");
+    let args = [
+        "curve",
+        scene.to_str().unwrap(),
+        "--budget",
+        "1.5",
+        "--width",
+        "16",
+        "--height",
+        "12",
+        "--reference-spp",
+        "64",
+        "--methods",
+        "pt,bdpt",
+        "--backends",
+        "packet,scalar",
+        "--out",
+        out.to_str().unwrap(),
+        "--threads",
+        "2",
+    ];
+    let first = neumann(&args);
+    let err = String::from_utf8_lossy(&first.stderr).into_owned();
+    assert!(first.status.success(), "{err}");
+    assert!(err.contains("reference: rendering"), "{err}");
+    let table = String::from_utf8(first.stdout).unwrap();
+    assert!(
+        table.contains("t(relMSE=1e-2)") && table.contains("efficiency"),
+        "{table}"
+    );
+    let csv = std::fs::read_to_string(out.join("curve.csv")).unwrap();
+    let mut lines = csv.lines();
+    assert_eq!(
+        lines.next(),
+        Some("method,backend,seconds,spp,rays,rmse,relmse")
+    );
+    let rows: Vec<Vec<String>> = lines
+        .map(|l| l.split(',').map(String::from).collect())
+        .collect();
+    for series in ["pt,packet", "pt,scalar", "bdpt,packet", "bdpt,scalar"] {
+        let n = rows
+            .iter()
+            .filter(|r| format!("{},{}", r[0], r[1]) == series)
+            .count();
+        assert!(n >= 2, "{series}: {n} checkpoints");
+    }
+    for r in &rows {
+        let (secs, relmse): (f64, f64) = (r[2].parse().unwrap(), r[6].parse().unwrap());
+        assert!(secs > 0.0 && relmse > 0.0 && relmse.is_finite(), "{r:?}");
+    }
+    // The SVG marks every CSV row with one point.
+    let svg = std::fs::read_to_string(out.join("curve.svg")).unwrap();
+    assert_eq!(
+        svg.matches("<circle").count(),
+        rows.len(),
+        "SVG points vs CSV rows"
+    );
+    assert!(svg.contains("relative MSE") && svg.contains("BDPT (packet)"));
+    assert!(neumann::image_io::read_linear(&out.join("curve.png")).is_ok());
+    // Second run: the reference comes from the cache.
+    let second = neumann(&args);
+    let err = String::from_utf8_lossy(&second.stderr).into_owned();
+    assert!(second.status.success() && err.contains("(cached)"), "{err}");
+}
+
+#[test]
+fn diff_reports_metrics_and_rejects_mismatched_sizes() {
+    let d = scratch("diff");
+    let (a, b, c) = (d.join("a.exr"), d.join("b.exr"), d.join("c.exr"));
+    let img = |v: f32, w: u32| {
+        neumann::image_io::encode_exr(&vec![v; (3 * w * 2) as usize], w, 2).unwrap()
+    };
+    std::fs::write(&a, img(1.5, 3)).unwrap();
+    std::fs::write(&b, img(1.0, 3)).unwrap();
+    std::fs::write(&c, img(1.0, 4)).unwrap();
+    let heat = d.join("heat.png");
+    let out = neumann(&[
+        "diff",
+        a.to_str().unwrap(),
+        b.to_str().unwrap(),
+        "--json",
+        "--heatmap",
+        heat.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let m: serde_json::Value =
+        serde_json::from_str(String::from_utf8(out.stdout).unwrap().trim()).unwrap();
+    for key in [
+        "rmse", "relmse", "mae", "max_abs", "mean_a", "mean_b", "nan_a", "nan_b", "inf_a", "inf_b",
+        "width", "height",
+    ] {
+        assert!(m.get(key).is_some(), "missing {key}");
+    }
+    assert!((m["rmse"].as_f64().unwrap() - 0.5).abs() < 1e-9);
+    assert!(heat.exists());
+    let same = neumann(&["diff", a.to_str().unwrap(), a.to_str().unwrap(), "--json"]);
+    let m: serde_json::Value =
+        serde_json::from_str(String::from_utf8(same.stdout).unwrap().trim()).unwrap();
+    assert_eq!(m["rmse"], 0.0);
+    assert_eq!(m["relmse"], 0.0);
+    let bad = neumann(&["diff", a.to_str().unwrap(), c.to_str().unwrap()]);
+    assert_eq!(bad.status.code(), Some(2));
+    let err = String::from_utf8(bad.stderr).unwrap();
+    assert!(err.contains("3×2") && err.contains("4×2"), "{err}");
+}

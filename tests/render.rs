@@ -232,3 +232,46 @@ fn smallpt_spheres_and_planes_agree_per_block() {
         );
     }
 }
+
+/// Unbiased Monte Carlo: the path tracer's relative MSE falls as 1/spp. Least-squares slope
+/// of log relMSE against log spp on cornell.toml (32×24), against an 8192-spp reference with
+/// another seed, over spp = 4 … 256 (independent seeds).
+#[test]
+fn pt_relmse_falls_as_one_over_spp() {
+    let scene = load(&scene_path("cornell.toml"), 32, 24);
+    let reference = render(
+        &scene,
+        Opts {
+            spp: 8192,
+            seed: 999,
+            ..Opts::default()
+        },
+    )
+    .rgb();
+    let mut pts = Vec::new();
+    for (k, spp) in [4u32, 8, 16, 32, 64, 128, 256].into_iter().enumerate() {
+        // Average the relMSE of 4 independent renders to steady each point.
+        let mut rel = 0.0;
+        for r in 0..4u64 {
+            let img = render(
+                &scene,
+                Opts {
+                    spp,
+                    seed: 10 + 10 * k as u64 + r,
+                    ..Opts::default()
+                },
+            );
+            rel += neumann::metrics::compare(&img.rgb(), &reference, 32, 24, 1e-2).relmse / 4.0;
+        }
+        pts.push(((spp as f64).ln(), rel.ln()));
+    }
+    let n = pts.len() as f64;
+    let (mx, my) = (
+        pts.iter().map(|p| p.0).sum::<f64>() / n,
+        pts.iter().map(|p| p.1).sum::<f64>() / n,
+    );
+    let slope = pts.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum::<f64>()
+        / pts.iter().map(|p| (p.0 - mx).powi(2)).sum::<f64>();
+    println!("PT relMSE against spp on cornell.toml: log-log slope {slope:.3}");
+    assert!((slope + 1.0).abs() <= 0.1, "slope {slope}");
+}

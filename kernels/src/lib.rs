@@ -36,7 +36,7 @@ pub use wide;
 /// The SIMD instruction set the kernels were compiled for.
 pub fn simd_isa() -> &'static str {
     if cfg!(target_feature = "avx512f") {
-        "AVX-512 (f32x8 uses AVX2+FMA ymm registers)"
+        "AVX2+FMA (AVX-512 CPU; f32x8 uses ymm)"
     } else if cfg!(all(target_feature = "avx2", target_feature = "fma")) {
         "AVX2+FMA"
     } else if cfg!(target_feature = "avx") {
