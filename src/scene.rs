@@ -17,8 +17,10 @@ use crate::material::{GaussianLobe, Material};
 
 /// Limits on what a scene may ask for; each breach is an error naming the limit.
 pub mod limits {
-    /// Largest scene file read, in bytes.
-    pub const MAX_FILE_BYTES: u64 = 64 << 20;
+    /// Largest scene file read, in bytes. The TOML parser builds a document tree of up to
+    /// ~50 bytes per byte of dense input before validation, so this also bounds the loader's
+    /// memory (measured: tests/loader_memory.rs).
+    pub const MAX_FILE_BYTES: u64 = 16 << 20;
     /// Largest image side, in pixels.
     pub const MAX_SIDE: u32 = 16_384;
     /// Largest image, in pixels.
@@ -226,26 +228,41 @@ impl Ctx<'_> {
 fn levenshtein(a: &str, b: &str) -> usize {
     let b: Vec<char> = b.chars().collect();
     let mut prev: Vec<usize> = (0..=b.len()).collect();
+    let mut cur = vec![0; b.len() + 1];
     for (i, ca) in a.chars().enumerate() {
-        let mut cur = vec![i + 1; b.len() + 1];
+        cur[0] = i + 1;
         for (j, &cb) in b.iter().enumerate() {
             cur[j + 1] = (prev[j] + (ca != cb) as usize)
                 .min(prev[j + 1] + 1)
                 .min(cur[j] + 1);
         }
-        prev = cur;
+        std::mem::swap(&mut prev, &mut cur);
     }
     prev[b.len()]
 }
 
 /// The closest of `candidates` to `word`, if it is close enough to be a likely typo.
 pub fn nearest<'a>(word: &str, candidates: &[&'a str]) -> Option<&'a str> {
+    let limit = |c: &str| (c.len().max(word.len()) / 2).max(1);
     candidates
         .iter()
+        // The distance is at least the difference in length: skip hopeless candidates
+        // before the quadratic work (a hostile file may hold megabyte-long names).
+        .filter(|c| c.len().abs_diff(word.len()) <= limit(c) && word.len() <= 256)
         .map(|c| (levenshtein(word, c), *c))
         .min()
-        .filter(|&(d, c)| d <= (c.len().max(word.len()) / 2).max(1))
+        .filter(|&(d, c)| d <= limit(c))
         .map(|(_, c)| c)
+}
+
+/// A name for a message: long ones are cut, with their length.
+fn shown(name: &str) -> String {
+    if name.chars().count() <= 64 {
+        name.to_string()
+    } else {
+        let head: String = name.chars().take(48).collect();
+        format!("{head}… ({} characters)", name.chars().count())
+    }
 }
 
 /// Names between backticks in a serde message ("unknown field `x`, expected one of `a`, `b`").
@@ -256,15 +273,21 @@ fn backticked(msg: &str) -> Vec<&str> {
 /// Adds "did you mean" to serde's unknown-field and unknown-variant messages.
 fn with_suggestion(msg: &str) -> String {
     let first_line = msg.lines().next().unwrap_or(msg).trim_end();
+    let first_line = if first_line.chars().count() > 300 {
+        let head: String = first_line.chars().take(240).collect();
+        format!("{head}… (message cut)")
+    } else {
+        first_line.to_string()
+    };
     if first_line.starts_with("unknown field") || first_line.starts_with("unknown variant") {
-        let names = backticked(first_line);
+        let names = backticked(&first_line);
         if let Some((word, rest)) = names.split_first()
             && let Some(best) = nearest(word, rest)
         {
             return format!("{first_line}; did you mean `{best}`?");
         }
     }
-    first_line.to_string()
+    first_line
 }
 
 // ---- validation -----------------------------------------------------------------------
@@ -350,14 +373,23 @@ impl Scene {
         if meta.is_dir() {
             return Err(fail("is a directory, not a scene file".into()));
         }
-        if meta.len() > limits::MAX_FILE_BYTES {
+        // Read at most one byte past the limit: the file may be a pipe or a device whose
+        // size the metadata does not tell.
+        let mut bytes = Vec::new();
+        {
+            use std::io::Read;
+            let f = std::fs::File::open(path).map_err(|e| fail(format!("cannot read: {e}")))?;
+            f.take(limits::MAX_FILE_BYTES + 1)
+                .read_to_end(&mut bytes)
+                .map_err(|e| fail(format!("cannot read: {e}")))?;
+        }
+        if bytes.len() as u64 > limits::MAX_FILE_BYTES {
             return Err(fail(format!(
-                "is {} bytes, more than the limit of {} bytes",
-                meta.len(),
-                limits::MAX_FILE_BYTES
+                "is more than the limit of {} bytes ({} MiB)",
+                limits::MAX_FILE_BYTES,
+                limits::MAX_FILE_BYTES >> 20
             )));
         }
-        let bytes = std::fs::read(path).map_err(|e| fail(format!("cannot read: {e}")))?;
         let src = String::from_utf8(bytes).map_err(|e| {
             fail(format!(
                 "is not UTF-8 text (invalid byte at offset {})",
@@ -555,7 +587,7 @@ fn build(ctx: &Ctx, def: FileDef) -> Result<Scene, SceneError> {
                 };
                 ctx.err(
                     m.span(),
-                    format!("{what}.material `{name}` is not defined{hint}"),
+                    format!("{what}.material `{}` is not defined{hint}", shown(name)),
                 )
             }
         }
