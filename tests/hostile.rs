@@ -58,7 +58,7 @@ fn mutate(src: &str, r: &mut Rng) -> String {
             String::from_utf8_lossy(&v).into_owned()
         }
         // A number swapped for a hostile value.
-        2 | 3 | 4 => {
+        2..=4 => {
             let nums: Vec<(usize, usize)> = number_spans(src);
             if nums.is_empty() {
                 return src.to_string();
@@ -127,7 +127,7 @@ fn mutated_scene_files_never_panic_the_loader_or_the_renderer() {
         .iter()
         .map(|p| std::fs::read_to_string(p).unwrap())
         .collect();
-    let mut r = Rng::seeded(0x4057_11e);
+    let mut r = Rng::seeded(0x0405_711e);
     let (mut ok, mut err, mut panics) = (0, 0, Vec::new());
     let n = 12_000;
     for case in 0..n {
