@@ -3,98 +3,10 @@
 
 mod common;
 
-use common::{Opts, load, render, shipped_scenes};
-use neumann::film::Film;
+use common::{Opts, block_stats, load, lt_blind, render, shipped_scenes};
 use neumann::integrator::Method;
 use neumann::integrator::mis::MisMode;
-use neumann::material::Material;
-use neumann::scene::Scene;
 use neumann::tracer::Backend;
-
-/// Pixels light tracing cannot render: some primary ray through them hits a specular surface
-/// first (a pinhole cannot be connected to through a delta vertex), a glossy lobe narrower
-/// than 10° (reachable in principle, but every light subpath would have to leave it toward
-/// the pinhole: at these sample counts its estimate is dominated by rare spikes), or leaves
-/// the scene (light subpaths never start at the background). Found by tracing a 4×4 grid of
-/// primary rays per pixel.
-fn lt_blind(scene: &Scene) -> Vec<bool> {
-    let (w, h) = (scene.camera.width, scene.camera.height);
-    let mut blind = vec![false; (w * h) as usize];
-    for y in 0..h {
-        for x in 0..w {
-            for k in 0..16 {
-                let (fx, fy) = ((k % 4) as f32 + 0.5, (k / 4) as f32 + 0.5);
-                let (o, d) = scene.camera.ray(x as f32 + fx / 4.0, y as f32 + fy / 4.0);
-                let hit =
-                    scene
-                        .geometry
-                        .intersect(&neumann::kernels::Ray::new(o, d, 0.0, f32::INFINITY));
-                let hard = hit.is_hit()
-                    && match scene.material_of(hit.prim) {
-                        Material::Glossy { lobe, .. } => lobe.sigma < 10f32.to_radians(),
-                        m => m.is_delta(),
-                    };
-                if !hit.is_hit() || hard {
-                    blind[(y * w + x) as usize] = true;
-                }
-            }
-        }
-    }
-    blind
-}
-
-/// Block means over `k` independent renders (seeds `base..base+k`) and their standard
-/// errors (spread across renders / √k).
-fn block_stats(scene: &Scene, o: Opts, k: u64, b: u32) -> (Vec<[f64; 3]>, Vec<[f64; 3]>) {
-    let (w, h) = (scene.camera.width, scene.camera.height);
-    let nb = ((w / b) * (h / b)) as usize;
-    let mut sum = vec![[0.0f64; 3]; nb];
-    let mut sum2 = vec![[0.0f64; 3]; nb];
-    for seed in 0..k {
-        let f: Film = render(
-            scene,
-            Opts {
-                seed: o.seed + seed,
-                ..o
-            },
-        );
-        assert_eq!(f.invalid, 0, "invalid samples");
-        let rgb = f.rgb();
-        assert!(rgb.iter().all(|v| v.is_finite()), "NaN/inf pixel");
-        for by in 0..h / b {
-            for bx in 0..w / b {
-                let mut m = [0.0f64; 3];
-                for y in by * b..(by + 1) * b {
-                    for x in bx * b..(bx + 1) * b {
-                        let i = ((y * w + x) * 3) as usize;
-                        for c in 0..3 {
-                            m[c] += rgb[i + c] as f64 / (b * b) as f64;
-                        }
-                    }
-                }
-                let j = (by * (w / b) + bx) as usize;
-                for c in 0..3 {
-                    sum[j][c] += m[c];
-                    sum2[j][c] += m[c] * m[c];
-                }
-            }
-        }
-    }
-    let kf = k as f64;
-    let mean: Vec<[f64; 3]> = sum.iter().map(|s| s.map(|v| v / kf)).collect();
-    let se = sum2
-        .iter()
-        .zip(&mean)
-        .map(|(s2, m)| {
-            let mut e = [0.0; 3];
-            for c in 0..3 {
-                e[c] = ((s2[c] / kf - m[c] * m[c]).max(0.0) * kf / (kf - 1.0) / kf).sqrt();
-            }
-            e
-        })
-        .collect();
-    (mean, se)
-}
 
 /// Scenes where the path tracer cannot be expected to converge at a test's sample count, by
 /// design: caustic.toml's caustic is light from a radius-0.05 lamp focused by a glass ball,
