@@ -1,5 +1,5 @@
-//! Stability where methods fail: small hard scenes (`tests/scenes/`), each rendered by every
-//! method. Asserted for every case and method: no NaN/inf pixel and no invalid sample, the
+//! Stability where methods fail: small hard scenes (`tests/scenes/`, plus the shipped glass
+//! caustic), each rendered by every method. Asserted for every case and method: no NaN/inf pixel and no invalid sample, the
 //! render ends within its sample budget, scalar and packet images are bit-identical, and the
 //! per-block means agree with a reference within 4 standard errors — the analytic value where
 //! there is one, otherwise BDPT with 4× the samples (or the scene a case must match) — except
@@ -16,7 +16,9 @@ use neumann::scene::Scene;
 use neumann::tracer::Backend;
 
 fn case_path(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/scenes").join(name)
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/scenes")
+        .join(name)
 }
 
 const W: u32 = 16;
@@ -50,40 +52,111 @@ struct Case {
 }
 
 const CASES: &[Case] = &[
-    Case { file: "tiny_light.toml", reference: Reference::Bdpt, cannot: &[], pt_skips_tiny_light_image: true },
+    Case {
+        file: "tiny_light.toml",
+        reference: Reference::Bdpt,
+        cannot: &[],
+        pt_skips_tiny_light_image: true,
+    },
     Case {
         file: "cap_light.toml",
         reference: Reference::Bdpt,
-        cannot: &[(Method::Lt, "light subpaths start uniformly on the radius-50 sphere, and only 2e-4 of its area is the cap below the ceiling: at test sample counts most blocks receive no particle at all")],
+        cannot: &[(
+            Method::Lt,
+            "light subpaths start uniformly on the radius-50 sphere, and only 2e-4 of its area is the cap below the ceiling: at test sample counts most blocks receive no particle at all",
+        )],
         pt_skips_tiny_light_image: false,
     },
     Case {
         file: "mirror_caustic.toml",
         reference: Reference::Bdpt,
-        cannot: &[(Method::Pt, "the caustic is light → mirror → diffuse: next-event estimation cannot aim through the mirror and BSDF samples must hit a radius-0.03 light after it, so PT's estimate is rare spikes")],
+        cannot: &[(
+            Method::Pt,
+            "the caustic is light → mirror → diffuse: next-event estimation cannot aim through the mirror and BSDF samples must hit a radius-0.03 light after it, so PT's estimate is rare spikes",
+        )],
+        pt_skips_tiny_light_image: false,
+    },
+    Case {
+        file: "../../scenes/caustic.toml",
+        reference: Reference::Bdpt,
+        cannot: &[(
+            Method::Pt,
+            "the caustic is light → glass → glass → diffuse from a radius-0.05 lamp: PT reaches it only when a BSDF sample refracts twice into the lamp (see PT_CANNOT in tests/methods.rs)",
+        )],
         pt_skips_tiny_light_image: false,
     },
     Case {
         file: "light_in_glass.toml",
         reference: Reference::Bdpt,
-        cannot: &[(Method::Pt, "all light leaves through glass: next-event estimation is blocked by the glass and only BSDF samples that refract into the small light count")],
+        cannot: &[(
+            Method::Pt,
+            "all light leaves through glass: next-event estimation is blocked by the glass and only BSDF samples that refract into the small light count",
+        )],
         pt_skips_tiny_light_image: false,
     },
     Case {
         file: "glossy_grazing.toml",
         reference: Reference::Bdpt,
-        cannot: &[(Method::Lt, "the floor is seen at grazing angles: a light subpath must land its floor vertex in one of those pixels and the few that do carry most of the value (at 2048 spp the bottom-row blocks are still off by up to 2.8x)")],
+        cannot: &[(
+            Method::Lt,
+            "the floor is seen at grazing angles: a light subpath must land its floor vertex in one of those pixels and the few that do carry most of the value (at 2048 spp the bottom-row blocks are still off by up to 2.8x)",
+        )],
         pt_skips_tiny_light_image: false,
     },
-    Case { file: "glossy_narrow.toml", reference: Reference::Scene("glossy_mirror.toml"), cannot: &[], pt_skips_tiny_light_image: false },
-    Case { file: "albedo_one.toml", reference: Reference::Analytic(8.0), cannot: &[], pt_skips_tiny_light_image: false },
-    Case { file: "camera_in_sphere.toml", reference: Reference::Bdpt, cannot: &[], pt_skips_tiny_light_image: false },
-    Case { file: "tangent_coincident.toml", reference: Reference::Bdpt, cannot: &[], pt_skips_tiny_light_image: false },
-    Case { file: "huge_tiny.toml", reference: Reference::Bdpt, cannot: &[], pt_skips_tiny_light_image: false },
-    Case { file: "far_origin.toml", reference: Reference::Scene("far_reference.toml"), cannot: &[], pt_skips_tiny_light_image: false },
-    Case { file: "horizon.toml", reference: Reference::Bdpt, cannot: &[], pt_skips_tiny_light_image: false },
-    Case { file: "look_down.toml", reference: Reference::Bdpt, cannot: &[], pt_skips_tiny_light_image: false },
-    Case { file: "look_up.toml", reference: Reference::Bdpt, cannot: &[], pt_skips_tiny_light_image: false },
+    Case {
+        file: "glossy_narrow.toml",
+        reference: Reference::Scene("glossy_mirror.toml"),
+        cannot: &[],
+        pt_skips_tiny_light_image: false,
+    },
+    Case {
+        file: "albedo_one.toml",
+        reference: Reference::Analytic(8.0),
+        cannot: &[],
+        pt_skips_tiny_light_image: false,
+    },
+    Case {
+        file: "camera_in_sphere.toml",
+        reference: Reference::Bdpt,
+        cannot: &[],
+        pt_skips_tiny_light_image: false,
+    },
+    Case {
+        file: "tangent_coincident.toml",
+        reference: Reference::Bdpt,
+        cannot: &[],
+        pt_skips_tiny_light_image: false,
+    },
+    Case {
+        file: "huge_tiny.toml",
+        reference: Reference::Bdpt,
+        cannot: &[],
+        pt_skips_tiny_light_image: false,
+    },
+    Case {
+        file: "far_origin.toml",
+        reference: Reference::Scene("far_reference.toml"),
+        cannot: &[],
+        pt_skips_tiny_light_image: false,
+    },
+    Case {
+        file: "horizon.toml",
+        reference: Reference::Bdpt,
+        cannot: &[],
+        pt_skips_tiny_light_image: false,
+    },
+    Case {
+        file: "look_down.toml",
+        reference: Reference::Bdpt,
+        cannot: &[],
+        pt_skips_tiny_light_image: false,
+    },
+    Case {
+        file: "look_up.toml",
+        reference: Reference::Bdpt,
+        cannot: &[],
+        pt_skips_tiny_light_image: false,
+    },
 ];
 
 fn load(name: &str) -> Scene {
@@ -121,32 +194,86 @@ fn hard_scenes_render_stably_and_agree_with_their_references() {
     for case in CASES {
         let scene = load(case.file);
         let depth = scene.render.max_depth.min(8);
-        let base = Opts { spp: 32, seed: 7, max_depth: Some(depth), ..Opts::default() };
+        let base = Opts {
+            spp: 32,
+            seed: 7,
+            max_depth: Some(depth),
+            ..Opts::default()
+        };
         // Scalar and packet agree bit for bit, for every method.
         for method in [Method::Pt, Method::Lt, Method::Bdpt] {
-            let o = Opts { method, spp: 2, ..base };
+            let o = Opts {
+                method,
+                spp: 2,
+                ..base
+            };
             let p = render(&scene, o);
-            let s = render(&scene, Opts { backend: Backend::Scalar, ..o });
-            assert_eq!(p.rgb(), s.rgb(), "{}: {method:?} scalar and packet differ", case.file);
+            let s = render(
+                &scene,
+                Opts {
+                    backend: Backend::Scalar,
+                    ..o
+                },
+            );
+            assert_eq!(
+                p.rgb(),
+                s.rgb(),
+                "{}: {method:?} scalar and packet differ",
+                case.file
+            );
         }
         let (ref_mean, ref_se) = match &case.reference {
             Reference::Analytic(v) => {
                 let n = ((W / B) * (H / B)) as usize;
                 (vec![[*v; 3]; n], vec![[0.0; 3]; n])
             }
-            Reference::Bdpt => block_stats(&scene, Opts { method: Method::Bdpt, spp: 128, seed: 900, ..base }, K, B),
+            Reference::Bdpt => block_stats(
+                &scene,
+                Opts {
+                    method: Method::Bdpt,
+                    spp: 128,
+                    seed: 900,
+                    ..base
+                },
+                K,
+                B,
+            ),
             Reference::Scene(other) => {
                 let other = load(other);
-                block_stats(&other, Opts { method: Method::Bdpt, spp: 128, seed: 900, ..base }, K, B)
+                block_stats(
+                    &other,
+                    Opts {
+                        method: Method::Bdpt,
+                        spp: 128,
+                        seed: 900,
+                        ..base
+                    },
+                    K,
+                    B,
+                )
             }
         };
         let blind = lt_blind(&scene);
-        let tiny = if case.pt_skips_tiny_light_image { tiny_light_pixels(&scene) } else { vec![false; (W * H) as usize] };
+        let tiny = if case.pt_skips_tiny_light_image {
+            tiny_light_pixels(&scene)
+        } else {
+            vec![false; (W * H) as usize]
+        };
         let mut line = format!("{:<24}", case.file);
         for method in [Method::Pt, Method::Lt, Method::Bdpt] {
             // block_stats asserts no invalid sample and no NaN/inf pixel in every render.
             let spp = if method == Method::Lt { 64 } else { 32 };
-            let (mean, se) = block_stats(&scene, Opts { method, spp, seed: 100 + method as u64 * 50, ..base }, K, B);
+            let (mean, se) = block_stats(
+                &scene,
+                Opts {
+                    method,
+                    spp,
+                    seed: 100 + method as u64 * 50,
+                    ..base
+                },
+                K,
+                B,
+            );
             if let Some((_, why)) = case.cannot.iter().find(|(m, _)| *m == method) {
                 line += &format!("  {method:?}: not compared ({})", &why[..why.len().min(40)]);
                 continue;
@@ -171,7 +298,11 @@ fn hard_scenes_render_stably_and_agree_with_their_references() {
                         let (a, ea, b, eb) = (mean[j][c], se[j][c], ref_mean[j][c], ref_se[j][c]);
                         let tol = 4.0 * (ea * ea + eb * eb).sqrt() + 1e-9 * b.abs();
                         let z = (a - b).abs() / (ea * ea + eb * eb).sqrt().max(1e-12);
-                        worst = worst.max(if (a - b).abs() <= 1e-9 * b.abs() { 0.0 } else { z });
+                        worst = worst.max(if (a - b).abs() <= 1e-9 * b.abs() {
+                            0.0
+                        } else {
+                            z
+                        });
                         if (a - b).abs() > tol {
                             failures.push(format!(
                                 "{} {method:?} block {j} ch {c}: {a:.5} ± {ea:.5} vs reference {b:.5} ± {eb:.5}",
@@ -197,7 +328,15 @@ fn a_hundred_thousand_samples_of_a_constant_pixel_stay_exact() {
     let scene = load("albedo_one.toml").with_size(1, 1);
     // Path tracing: every sample is exactly Le (BDPT splits the same value between two
     // strategies with weights that vary per sample, so its samples are not constant).
-    let f = render(&scene, Opts { spp: 100_000, max_depth: Some(1), threads: 2, ..Opts::default() });
+    let f = render(
+        &scene,
+        Opts {
+            spp: 100_000,
+            max_depth: Some(1),
+            threads: 2,
+            ..Opts::default()
+        },
+    );
     for v in f.mean(0).to_array() {
         assert!((v - 1.0).abs() <= 1e-6, "{v}");
     }

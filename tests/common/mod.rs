@@ -221,4 +221,3 @@ pub fn block_stats(scene: &Scene, o: Opts, k: u64, b: u32) -> (Vec<[f64; 3]>, Ve
         .collect();
     (mean, se)
 }
-
