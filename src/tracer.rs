@@ -3,7 +3,7 @@
 //! rays at a time; `WideTracer` tests one ray against eight primitives at a time. All three
 //! return bit-identical answers (see `neumann-kernels`).
 
-use neumann_kernels::{Geometry, Hit, LANES, RayBatch};
+use neumann_kernels::{Geometry, Hit, LANES, Ray, RayBatch};
 
 /// Something that answers closest-hit and any-hit queries for batches of rays.
 pub trait Tracer: Sync {
@@ -58,23 +58,26 @@ fn check(rays: &RayBatch, n: usize) {
     );
 }
 
+/// The one-ray-at-a-time backends: `f` answers ray `i` into `out[i]`.
+#[inline]
+fn each_ray<T>(rays: &RayBatch, out: &mut [T], f: impl Fn(&Ray) -> T) {
+    check(rays, out.len());
+    for (i, o) in out.iter_mut().take(rays.len()).enumerate() {
+        *o = f(&rays.get(i));
+    }
+}
+
 impl Tracer for ScalarTracer<'_> {
     fn name(&self) -> &'static str {
         "scalar"
     }
 
     fn intersect(&self, rays: &RayBatch, hits: &mut [Hit]) {
-        check(rays, hits.len());
-        for (i, h) in hits.iter_mut().take(rays.len()).enumerate() {
-            *h = self.0.intersect(&rays.get(i));
-        }
+        each_ray(rays, hits, |r| self.0.intersect(r));
     }
 
     fn occluded(&self, rays: &RayBatch, blocked: &mut [bool]) {
-        check(rays, blocked.len());
-        for (i, b) in blocked.iter_mut().take(rays.len()).enumerate() {
-            *b = self.0.occluded(&rays.get(i));
-        }
+        each_ray(rays, blocked, |r| self.0.occluded(r));
     }
 }
 
@@ -116,16 +119,10 @@ impl Tracer for WideTracer<'_> {
     }
 
     fn intersect(&self, rays: &RayBatch, hits: &mut [Hit]) {
-        check(rays, hits.len());
-        for (i, h) in hits.iter_mut().take(rays.len()).enumerate() {
-            *h = self.0.intersect_wide(&rays.get(i));
-        }
+        each_ray(rays, hits, |r| self.0.intersect_wide(r));
     }
 
     fn occluded(&self, rays: &RayBatch, blocked: &mut [bool]) {
-        check(rays, blocked.len());
-        for (i, b) in blocked.iter_mut().take(rays.len()).enumerate() {
-            *b = self.0.occluded_wide(&rays.get(i));
-        }
+        each_ray(rays, blocked, |r| self.0.occluded_wide(r));
     }
 }

@@ -27,7 +27,10 @@ use glam::Vec3;
 use neumann_kernels::{Hit, Ray, RayBatch};
 
 use super::mis::{self, MisMode, SubpathMis};
-use super::{Splat, StrategyRecord, Tile, TileSamples, shadow_ray, spawn, strategy_index};
+use super::{
+    Splat, StrategyRecord, Tile, TileSamples, occlude_wave, retain_flagged, shadow_ray, spawn,
+    strategy_index,
+};
 use crate::material::{Material, Sampling, Transport};
 use crate::rng::Rng;
 use crate::sampling::{cosine_hemisphere, to_world, uniform_sphere};
@@ -255,10 +258,7 @@ fn resolve(
     if rays.is_empty() {
         return;
     }
-    out.rays.add_shadow_batch(rays.len());
-    blocked.clear();
-    blocked.resize(rays.len(), false);
-    tracer.occluded(rays, blocked);
+    occlude_wave(tracer, rays, blocked, &mut out.rays);
     for (p, &b) in pending.iter().zip(blocked.iter()) {
         if b {
             continue;
@@ -411,11 +411,7 @@ fn trace_light(
                 next_rays.push(r);
             }
         }
-        let mut k = 0;
-        paths.retain(|_| {
-            k += 1;
-            alive[k - 1]
-        });
+        retain_flagged(&mut paths, &alive);
         resolve(
             tracer,
             &shadow,
@@ -653,11 +649,7 @@ fn trace_camera(
                 next_rays.push(r);
             }
         }
-        let mut k = 0;
-        paths.retain(|_| {
-            k += 1;
-            alive[k - 1]
-        });
+        retain_flagged(&mut paths, &alive);
         resolve(
             tracer,
             &shadow,

@@ -5,7 +5,9 @@ pub mod mis;
 pub mod pt;
 
 use glam::Vec3;
-use neumann_kernels::Ray;
+use neumann_kernels::{Ray, RayBatch};
+
+use crate::tracer::Tracer;
 
 /// A ray leaving surface point `x` (normal `n`, offset bound `err`) in direction `dir`
 /// (unit): the origin is pushed off the surface by `err` to the side `dir` goes.
@@ -29,6 +31,27 @@ pub fn shadow_ray(x: Vec3, n: Vec3, err: f32, y: Vec3, err_y: f32) -> Option<Ray
         return None;
     }
     Some(Ray::new(o, d / dist, 0.0, tmax))
+}
+
+/// Drops `items[i]` wherever `keep[i]` is false, in order: the wave loops' compaction, which
+/// keeps the surviving paths aligned with the continuation rays pushed in the same order.
+pub(crate) fn retain_flagged<T>(items: &mut Vec<T>, keep: &[bool]) {
+    debug_assert_eq!(items.len(), keep.len());
+    let mut flags = keep.iter();
+    items.retain(|_| flags.next() == Some(&true));
+}
+
+/// Traces a wave's shadow rays into `blocked` (one flag per ray) and counts them.
+pub(crate) fn occlude_wave(
+    tracer: &dyn Tracer,
+    rays: &RayBatch,
+    blocked: &mut Vec<bool>,
+    counts: &mut RayCounts,
+) {
+    counts.add_shadow_batch(rays.len());
+    blocked.clear();
+    blocked.resize(rays.len(), false);
+    tracer.occluded(rays, blocked);
 }
 
 /// A rectangle of pixels.

@@ -12,7 +12,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use glam::Vec3;
 use neumann_kernels::{Hit, RayBatch};
 
-use super::{RayCounts, Tile, TileSamples, shadow_ray, spawn};
+use super::{RayCounts, Tile, TileSamples, occlude_wave, retain_flagged, shadow_ray, spawn};
 use crate::material::{Sampling, Transport};
 use crate::rng::Rng;
 use crate::sampling::power_heuristic;
@@ -193,16 +193,9 @@ fn trace(
                 next_rays.push(r);
             }
         }
-        let mut k = 0;
-        paths.retain(|_| {
-            k += 1;
-            alive[k - 1]
-        });
+        retain_flagged(&mut paths, &alive);
         if !shadow_rays.is_empty() {
-            counts.add_shadow_batch(shadow_rays.len());
-            blocked.clear();
-            blocked.resize(shadow_rays.len(), false);
-            tracer.occluded(&shadow_rays, &mut blocked);
+            occlude_wave(tracer, &shadow_rays, &mut blocked, counts);
             for (q, &b) in pending.iter().zip(&blocked) {
                 if !b {
                     values[q.slot as usize] += q.value;
