@@ -358,7 +358,7 @@ fn glass_chooses_reflection_with_fresnel_probability_and_obeys_snell() {
     let mut prob = Vec::new();
     let k = 20_000u64;
     let mut rng = Rng::seeded(21);
-    for (i, deg) in [0.0f32, 20.0, 40.0, 60.0, 75.0, 85.0].iter().enumerate() {
+    for deg in [0.0f32, 20.0, 40.0, 60.0, 75.0, 85.0] {
         for inside in [false, true] {
             let a = deg.to_radians();
             let wo = if inside {
@@ -392,17 +392,37 @@ fn glass_chooses_reflection_with_fresnel_probability_and_obeys_snell() {
                     );
                     let scale = (eta_i / eta_t).powi(2);
                     assert!((s.weight.x - scale).abs() < 1e-5);
-                    let imp = m.sample(
-                        wo,
-                        n,
-                        &mut Rng::seeded(1),
-                        Sampling::Importance,
-                        Transport::Importance,
-                    );
-                    let _ = imp;
                 }
             }
-            let _ = i;
+            if f < 1.0 {
+                // Importance transport (light paths): the same refracted direction, without
+                // the (η_i/η_t)² radiance scale. Its own generator keeps the counts above
+                // independent of this check.
+                let mut irng = Rng::seeded(1);
+                let refracted = (0..1000)
+                    .map(|_| {
+                        m.sample(
+                            wo,
+                            n,
+                            &mut irng,
+                            Sampling::Importance,
+                            Transport::Importance,
+                        )
+                        .unwrap()
+                    })
+                    .find(|s| s.wi.dot(n) * wo.dot(n) < 0.0)
+                    .expect("no refraction in 1000 importance samples");
+                let sin_t = refracted.wi.cross(n).length();
+                assert!(
+                    (eta_i * a.sin() - eta_t * sin_t).abs() < 1e-4,
+                    "{deg}° {inside}"
+                );
+                assert!(
+                    (refracted.weight - Vec3::ONE).abs().max_element() < 1e-6,
+                    "{deg}° {inside}: importance weight {}",
+                    refracted.weight
+                );
+            }
             counts.push(refl);
             counts.push(k - refl);
             prob.push(f as f64 / 12.0);
