@@ -14,8 +14,10 @@ pub enum Prim {
     Plane(usize),
 }
 
-/// Spheres and planes. Sphere `i` has id `i`, plane `j` has id `spheres.len() + j`; on a
-/// tie in `t` the smaller id wins, in every kernel.
+/// Spheres and planes. Sphere `i` has id `i`, plane `j` has id `spheres.len() + j`. On an
+/// exact tie in `t` the primitive scanned first wins, identically in every kernel: spheres
+/// before planes, compact spheres before huge ones (see [`crate::sphere`]), and within each
+/// list the smaller id.
 #[derive(Clone, Debug, Default)]
 pub struct Geometry {
     pub spheres: Spheres,

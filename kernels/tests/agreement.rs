@@ -10,6 +10,7 @@ mod common;
 
 use common::{Gen, random_ray, random_scene};
 use neumann_kernels::{Hit, LANES, Ray, Ray8};
+use wide::f32x8;
 
 #[derive(Default, Debug)]
 struct Tally {
@@ -110,7 +111,7 @@ fn run(seed: u64, scenes: usize, rays_per_scene: usize) -> Tally {
 }
 
 #[test]
-fn packet_and_wide_agree_with_scalar() {
+fn packet_and_wide_agree_with_scalar_bit_for_bit() {
     // 20 000 scenes x 48 rays = 960 000 ray-scene cases, each compared twice
     // (packet and wide) plus three occlusion queries.
     let t = run(0x5eed_0001, 20_000, 48);
@@ -127,18 +128,8 @@ fn packet_and_wide_agree_with_scalar() {
     assert!(t.blocked > rays / 4, "too few blocked rays: {}", t.blocked);
     assert_eq!(t.occlusion_equal, rays);
     // Near-ties are allowed by the specification but none is expected, since the layouts
-    // compute identical operations; bound them tightly so a change that breaks this shows.
+    // compute identical operations; and beyond the specification, every hit is bit-identical.
     assert!(t.near_ties <= t.cases / 10_000, "{} near-ties", t.near_ties);
-}
-
-#[test]
-fn layouts_are_bit_identical() {
-    let t = run(0x5eed_0002, 500, 48);
-    assert!(
-        t.failures.is_empty(),
-        "disagreements:\n{}",
-        t.failures.join("\n")
-    );
     assert_eq!(
         t.bit_equal,
         t.cases,
@@ -146,4 +137,55 @@ fn layouts_are_bit_identical() {
         t.cases - t.bit_equal,
         t.cases
     );
+}
+
+/// The `active` mask alone decides which lanes count: every lane holds a ray that (mostly)
+/// hits, then arbitrary masks, gaps included, switch lanes off. Masked lanes must report
+/// neither a hit nor a block; the others must still match the scalar answer.
+#[test]
+fn masked_lanes_are_ignored_whatever_ray_they_hold() {
+    let mut g = Gen::new(0x5eed_0003);
+    let mut masked_would_hit = 0;
+    let mut masked_would_block = 0;
+    for _ in 0..2_000 {
+        let (geo, offset, half) = random_scene(&mut g);
+        let rays: Vec<Ray> = (0..LANES)
+            .map(|_| random_ray(&mut g, &geo, offset, half))
+            .collect();
+        let full = Ray8::from_rays(&rays);
+        for mask in [
+            g.below(256) as u32,
+            0b1010_0110,
+            0b0111_1110,
+            0b1000_0001,
+            0,
+        ] {
+            let mut p = full;
+            let lanes: [f32; LANES] = std::array::from_fn(|l| {
+                f32::from_bits(if mask & (1 << l) != 0 { u32::MAX } else { 0 })
+            });
+            p.active = f32x8::from(lanes);
+            let h8 = geo.intersect8(&p);
+            let b8 = geo.occluded8(&p).to_bitmask();
+            for (l, ray) in rays.iter().enumerate() {
+                if mask & (1 << l) != 0 {
+                    let (a, b) = (h8.lane(l), geo.intersect(ray));
+                    // Bits, not ==: a miss on a NaN interval reports t = NaN in both.
+                    assert!(
+                        a.prim == b.prim && a.t.to_bits() == b.t.to_bits(),
+                        "mask {mask:#010b} lane {l}: {a:?} vs {b:?}"
+                    );
+                    assert_eq!(b8 & (1 << l) != 0, geo.occluded(ray), "mask {mask:#010b}");
+                } else {
+                    masked_would_hit += geo.intersect(ray).is_hit() as usize;
+                    masked_would_block += geo.occluded(ray) as usize;
+                    assert!(!h8.lane(l).is_hit(), "masked lane {l} hit ({mask:#010b})");
+                    assert_eq!(b8 & (1 << l), 0, "masked lane {l} blocked ({mask:#010b})");
+                }
+            }
+        }
+    }
+    // The property is only tested if masked lanes held rays that would have hit.
+    assert!(masked_would_hit > 10_000, "{masked_would_hit}");
+    assert!(masked_would_block > 10_000, "{masked_would_block}");
 }

@@ -162,7 +162,21 @@ pub fn random_ray(g: &mut Gen, geo: &Geometry, offset: Vec3, half: f32) -> Ray {
         10 => d *= g.log(1e-3, 1e3),
         _ => {}
     }
-    let tmin = g.pick(&[0.0, 0.0, 1e-4, 1e-3 * half]);
-    let tmax = g.pick(&[f32::INFINITY, f32::INFINITY, half, half * 0.1, f32::MAX]);
+    let (tmin, tmax) = if g.chance(0.04) {
+        // Degenerate intervals (empty, inverted, negative, NaN), which must miss and so
+        // leave settled lanes beside live ones in a packet.
+        g.pick(&[
+            (0.5 * half, 0.5 * half),
+            (half, 1e-3 * half),
+            (-half, -1e-3 * half),
+            (f32::NAN, half),
+            (0.0, f32::NAN),
+        ])
+    } else {
+        (
+            g.pick(&[0.0, 0.0, 1e-4, 1e-3 * half]),
+            g.pick(&[f32::INFINITY, f32::INFINITY, half, half * 0.1, f32::MAX]),
+        )
+    };
     Ray::new(o, d, tmin, tmax)
 }
