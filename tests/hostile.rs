@@ -140,8 +140,9 @@ fn mutated_scene_files_never_panic_the_loader_or_the_renderer() {
             }
             Ok(Ok(scene)) => {
                 ok += 1;
-                // A valid scene renders: every method, tiny, one thread.
-                if case % 4 == 0 {
+                // A valid scene renders: every method, tiny, one thread (every fourth valid
+                // scene, so mutations of every source get rendered).
+                if ok % 4 == 1 {
                     let scene = scene.with_size(4, 3);
                     for method in [Method::Pt, Method::Lt, Method::Bdpt] {
                         let o = Opts {

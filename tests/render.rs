@@ -67,6 +67,11 @@ fn backends_and_thread_counts_agree_on_every_shipped_scene() {
             scalar.rgb(),
             "{name}: packet and scalar differ in some bit"
         );
+        assert_eq!(
+            wide.rgb(),
+            scalar.rgb(),
+            "{name}: wide and scalar differ in some bit"
+        );
         assert_eq!(packet.rgb(), one.rgb(), "{name}: 1 and 2 threads differ");
         assert!(packet.rgb().iter().any(|&v| v > 0.0), "{name}: black image");
     }

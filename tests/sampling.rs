@@ -115,17 +115,22 @@ fn cosine_sampling_fits() {
     assert!(z < 4.0, "uniform: z = {z}");
 }
 
-/// The Gaussian lobe around an axis, over the whole sphere: binned in θ (not cos θ) near
-/// the axis, because narrow lobes live within a few σ of it.
-fn lobe_z(sigma_deg: f32, axis: Vec3) -> f64 {
-    let lobe = GaussianLobe::new(sigma_deg.to_radians());
+/// Directions from `sample` binned in (θ, φ) around `axis` (θ, not cos θ, because narrow
+/// lobes live within a few σ of the axis; out to 6σ, the rest is "elsewhere"), against
+/// `density` (per steradian) integrated over each bin.
+fn lobe_z(
+    sigma_deg: f32,
+    axis: Vec3,
+    mut sample: impl FnMut(&mut Rng) -> Option<Vec3>,
+    density: impl Fn(Vec3) -> f64,
+) -> f64 {
     let (nt, np) = (24usize, 12usize);
     let tmax = (6.0 * sigma_deg.to_radians() as f64).min(PI);
     let mut counts = vec![0u64; nt * np];
     let (t, b) = basis(axis);
     let mut rng = Rng::seeded(5);
     for _ in 0..N {
-        let w = to_world(lobe.sample(&mut rng).unwrap(), axis);
+        let Some(w) = sample(&mut rng) else { continue };
         let theta = angle_between(w, axis) as f64;
         if theta >= tmax {
             continue;
@@ -135,23 +140,28 @@ fn lobe_z(sigma_deg: f32, axis: Vec3) -> f64 {
             + ((phi / TAU * np as f64) as usize).min(np - 1);
         counts[i] += 1;
     }
-    // Expected: ∫ k(θ) sin θ dθ dφ per bin (Simpson in θ).
-    let mut prob = vec![0.0; nt * np];
-    for it in 0..nt {
-        let (a, c) = (
-            it as f64 * tmax / nt as f64,
-            (it + 1) as f64 * tmax / nt as f64,
+    let (ta, ba, aa) = (t.as_dvec3(), b.as_dvec3(), axis.as_dvec3());
+    let dir = |theta: f64, phi: f64| {
+        let l = DVec3::new(
+            theta.sin() * phi.cos(),
+            theta.sin() * phi.sin(),
+            theta.cos(),
         );
-        let m = 64;
-        let h = (c - a) / m as f64;
-        let g = |x: f64| lobe.density(x as f32) as f64 * x.sin();
-        let mut s = g(a) + g(c);
-        for k in 1..m {
-            s += g(a + k as f64 * h) * if k % 2 == 1 { 4.0 } else { 2.0 };
-        }
-        let ring = s * h / 3.0 * TAU;
-        for ip in 0..np {
-            prob[it * np + ip] = ring / np as f64;
+        (ta * l.x + ba * l.y + aa * l.z).as_vec3()
+    };
+    // Midpoint in both (never evaluated on a bin edge, where the horizon may fall), fine
+    // enough in φ to follow the horizon's cut through a bin.
+    let (m, sub) = (48usize, 48usize);
+    let (dth, dphi) = (tmax / nt as f64 / m as f64, TAU / np as f64 / sub as f64);
+    let mut prob = vec![0.0; nt * np];
+    for (i, p) in prob.iter_mut().enumerate() {
+        let (it, ip) = (i / np, i % np);
+        for a in 0..m {
+            let theta = ((it * m + a) as f64 + 0.5) * dth;
+            for c in 0..sub {
+                let phi = ((ip * sub + c) as f64 + 0.5) * dphi;
+                *p += density(dir(theta, phi)) * theta.sin() * dth * dphi;
+            }
         }
     }
     let (c2, dof) = chi2(&counts, &prob, N);
@@ -162,17 +172,48 @@ fn lobe_z(sigma_deg: f32, axis: Vec3) -> f64 {
 fn gaussian_lobe_sampling_fits_at_normal_and_grazing_incidence() {
     let n = Vec3::Y;
     for sigma in [0.01f32, 1.0, 5.0, 20.0, 60.0, 90.0] {
+        let m = Material::Glossy {
+            albedo: Vec3::ONE,
+            lobe: GaussianLobe::new(sigma.to_radians()),
+        };
+        let GaussianLobeOf(lobe) = GaussianLobeOf::of(&m);
+        // The lobe alone, around an oblique axis: rotationally symmetric, no horizon.
+        let axis = Vec3::new(0.3, 0.8, -0.52).normalize();
+        let z = lobe_z(
+            sigma,
+            axis,
+            |r| Some(to_world(lobe.sample(r)?, axis)),
+            |w| lobe.density(angle_between(w, axis)) as f64,
+        );
+        println!("lobe sigma {sigma}°: z = {z:.2}");
+        assert!(z < 4.0, "lobe sigma {sigma}: z = {z}");
+        // The renderer's sampler, Material::sample, around the mirror direction of wo: at
+        // grazing incidence the horizon cuts the lobe and the samples below it are dropped,
+        // so the density is Material::pdf restricted to the upper hemisphere.
         for incidence in [0.0f32, 60.0, 89.0] {
-            // The lobe axis is the mirror direction of wo.
             let a = incidence.to_radians();
             let wo = Vec3::new(a.sin(), a.cos(), 0.0);
-            let axis = reflect(wo, n);
-            let z = lobe_z(sigma, axis);
-            println!("lobe sigma {sigma}° incidence {incidence}°: z = {z:.2}");
+            let z = lobe_z(
+                sigma,
+                reflect(wo, n),
+                |r| {
+                    m.sample(wo, n, r, Sampling::Importance, Transport::Radiance)
+                        .map(|s| s.wi)
+                },
+                |w| {
+                    if w.dot(n) > 0.0 {
+                        m.pdf(wo, w, n, Sampling::Importance) as f64
+                    } else {
+                        0.0
+                    }
+                },
+            );
+            println!("glossy sigma {sigma}° incidence {incidence}°: z = {z:.2}");
             assert!(z < 4.0, "sigma {sigma}, incidence {incidence}: z = {z}");
         }
     }
-    // In world coordinates too (tests the frame), and Material::pdf against the sampler.
+    // In world coordinates binned about the normal (tests the frame independently of the
+    // lobe's own), and Material::pdf against the sampler's reported pdf.
     for (sigma, incidence) in [(20.0f32, 0.0f32), (20.0, 80.0), (45.0, 85.0)] {
         let a = incidence.to_radians();
         let wo = Vec3::new(a.sin(), a.cos(), 0.0);
@@ -180,14 +221,16 @@ fn gaussian_lobe_sampling_fits_at_normal_and_grazing_incidence() {
             albedo: Vec3::ONE,
             lobe: GaussianLobe::new(sigma.to_radians()),
         };
-        let GaussianLobeOf(lobe) = GaussianLobeOf::of(&m);
-        let axis = reflect(wo, n);
-        let z = fit(
+        let z = fit_range(
             n,
+            0.0,
             N,
             24,
             24,
-            |r| Some(to_world(lobe.sample(r)?, axis)),
+            |r| {
+                m.sample(wo, n, r, Sampling::Importance, Transport::Radiance)
+                    .map(|s| s.wi)
+            },
             |w| m.pdf(wo, w, n, Sampling::Importance) as f64,
         );
         println!("glossy world frame sigma {sigma}° incidence {incidence}°: z = {z:.2}");
@@ -212,6 +255,34 @@ impl GaussianLobeOf {
     }
 }
 
+/// The directional albedo ∫ f(wo, wi) cos θi dωi of `m` by quadrature of `eval` in the
+/// frame of the mirror direction (θ out to 8σ or π), fine enough for a 0.01° lobe.
+fn glossy_albedo_by_quadrature(m: &Material, sigma: f32, wo: Vec3, n: Vec3) -> f64 {
+    let axis = reflect(wo, n);
+    let (t, b) = basis(axis);
+    let tmax = (8.0 * sigma.to_radians() as f64).min(PI);
+    let (nt, np) = (600usize, 256usize);
+    let (dt, dp) = (tmax / nt as f64, TAU / np as f64);
+    let mut sum = 0.0;
+    for i in 0..nt {
+        let theta = (i as f64 + 0.5) * dt;
+        for j in 0..np {
+            let phi = (j as f64 + 0.5) * dp;
+            let l = DVec3::new(
+                theta.sin() * phi.cos(),
+                theta.sin() * phi.sin(),
+                theta.cos(),
+            );
+            let wi = (t.as_dvec3() * l.x + b.as_dvec3() * l.y + axis.as_dvec3() * l.z)
+                .normalize()
+                .as_vec3();
+            let cos_i = wi.dot(n).max(0.0) as f64;
+            sum += m.eval(wo, wi, n).x as f64 * cos_i * theta.sin() * dt * dp;
+        }
+    }
+    sum
+}
+
 #[test]
 fn glossy_lobe_conserves_energy_and_is_reciprocal() {
     let n = Vec3::Z;
@@ -223,8 +294,14 @@ fn glossy_lobe_conserves_energy_and_is_reciprocal() {
         for incidence in [0.0f32, 30.0, 60.0, 80.0, 89.0] {
             let a = incidence.to_radians();
             let wo = Vec3::new(a.sin(), 0.0, a.cos());
-            // Single-bounce furnace: the albedo ∫ f cos dωi, by importance sampling and,
-            // independently, by uniform hemisphere sampling of eval().
+            // Energy conservation is a property of eval(), which NEE and every connection
+            // use: its albedo, by quadrature, must not exceed 1 (quadrature error < 1e-3).
+            let quad = glossy_albedo_by_quadrature(&m, sigma, wo, n);
+            assert!(
+                quad <= 1.0 + 1e-3,
+                "sigma {sigma} at {incidence}: albedo {quad}"
+            );
+            // The sampler's weights f cos / pdf must estimate that same albedo.
             let mut rng = Rng::seeded(sigma.to_bits() as u64 ^ incidence.to_bits() as u64);
             let k = 40_000;
             let (mut s, mut s2) = (0.0f64, 0.0f64);
@@ -237,9 +314,13 @@ fn glossy_lobe_conserves_energy_and_is_reciprocal() {
             }
             let mean = s / k as f64;
             let se = ((s2 / k as f64 - mean * mean).max(0.0) / k as f64).sqrt();
-            println!("glossy albedo sigma {sigma}° at {incidence}°: {mean:.4} ± {se:.4}");
-            assert!(mean <= 1.0 + 4.0 * se + 1e-6, "energy gain: {mean} ± {se}");
-            assert!(mean > 0.0);
+            println!(
+                "glossy albedo sigma {sigma}° at {incidence}°: {mean:.4} ± {se:.4}, quadrature {quad:.4}"
+            );
+            assert!(
+                (mean - quad).abs() <= 4.0 * se + 2e-3,
+                "sigma {sigma} at {incidence}: sampled {mean} ± {se} vs quadrature {quad}"
+            );
             if sigma >= 10.0 {
                 let (mut u, mut u2) = (0.0f64, 0.0f64);
                 for _ in 0..k {
@@ -256,19 +337,27 @@ fn glossy_lobe_conserves_energy_and_is_reciprocal() {
                 assert!(z < 4.0, "uniform {um} ± {use_} vs importance {mean} ± {se}");
             }
         }
-        // Reciprocity: f(wo, wi) = f(wi, wo).
+        // Reciprocity: f(a, b) = f(b, a), with b drawn from the lobe of a so that f is
+        // not zero (independent hemisphere pairs would miss a narrow lobe).
         let mut rng = Rng::seeded(77);
+        let mut nonzero = 0;
         for _ in 0..10_000 {
-            let h = |r: &mut Rng| {
-                let z = r.f32();
-                let p = r.f32() * std::f32::consts::TAU;
-                let s = (1.0 - z * z).sqrt();
-                Vec3::new(s * p.cos(), s * p.sin(), z)
+            let z = rng.f32();
+            let p = rng.f32() * std::f32::consts::TAU;
+            let s = (1.0 - z * z).sqrt();
+            let a = Vec3::new(s * p.cos(), s * p.sin(), z);
+            let Some(b) = m.sample(a, n, &mut rng, Sampling::Importance, Transport::Radiance)
+            else {
+                continue;
             };
-            let (a, b) = (h(&mut rng), h(&mut rng));
-            let (f1, f2) = (m.eval(a, b, n).x, m.eval(b, a, n).x);
+            let (f1, f2) = (m.eval(a, b.wi, n).x, m.eval(b.wi, a, n).x);
+            nonzero += (f1 > 0.0) as usize;
             assert!((f1 - f2).abs() <= 1e-4 * f1.max(f2) + 1e-30, "{f1} vs {f2}");
         }
+        assert!(
+            nonzero > 5_000,
+            "sigma {sigma}: only {nonzero} pairs with f > 0"
+        );
     }
 }
 
@@ -356,6 +445,8 @@ fn glass_chooses_reflection_with_fresnel_probability_and_obeys_snell() {
     };
     let mut counts = Vec::new();
     let mut prob = Vec::new();
+    // Cases where both outcomes are possible (total internal reflection carries no test).
+    let mut informative = 0;
     let k = 20_000u64;
     let mut rng = Rng::seeded(21);
     for deg in [0.0f32, 20.0, 40.0, 60.0, 75.0, 85.0] {
@@ -395,6 +486,7 @@ fn glass_chooses_reflection_with_fresnel_probability_and_obeys_snell() {
                 }
             }
             if f < 1.0 {
+                informative += 1;
                 // Importance transport (light paths): the same refracted direction, without
                 // the (η_i/η_t)² radiance scale. Its own generator keeps the counts above
                 // independent of this check.
@@ -431,8 +523,12 @@ fn glass_chooses_reflection_with_fresnel_probability_and_obeys_snell() {
     }
     let total = k * 12;
     let (c2, _) = chi2(&counts, &prob, total);
-    // 12 independent binomials: 12 degrees of freedom.
-    let z = chi2_z(c2, 12.0);
+    // Independent binomials, one degree of freedom each that can vary.
+    assert_eq!(
+        informative, 9,
+        "expected 3 total-internal-reflection cases of 12"
+    );
+    let z = chi2_z(c2, informative as f64);
     println!("glass: chi2 {c2:.1}, z = {z:.2}");
     assert!(z < 4.0, "z = {z}");
 }

@@ -320,12 +320,18 @@ fn hard_scenes_render_stably_and_agree_with_their_references() {
     assert!(failures.is_empty(), "{}", failures.join("\n"));
 }
 
-/// 10^5 samples of a constant-radiance pixel accumulate to exactly that value: one pixel of
-/// the albedo-one furnace with a single segment (the camera sees Le = 1, no randomness in the
-/// value), 100 000 spp.
+/// 10^5 samples of a constant-radiance pixel accumulate to that value: one pixel of the
+/// albedo-one furnace with a single segment (the camera sees Le, no randomness in the value),
+/// 100 000 spp. Le = 0.1 is not a binary fraction, so every addition rounds: f64 sums keep the
+/// mean to 1e-9 relative, f32 sums of 10^5 samples would drift by ~1e-4.
 #[test]
 fn a_hundred_thousand_samples_of_a_constant_pixel_stay_exact() {
-    let scene = load("albedo_one.toml").with_size(1, 1);
+    let src = std::fs::read_to_string(case_path("albedo_one.toml")).unwrap();
+    let le = 0.1f32;
+    let src = src.replace("emission = [1.0, 1.0, 1.0]", "emission = [0.1, 0.1, 0.1]");
+    let scene = Scene::parse(&src, "albedo_one.toml")
+        .unwrap()
+        .with_size(1, 1);
     // Path tracing: every sample is exactly Le (BDPT splits the same value between two
     // strategies with weights that vary per sample, so its samples are not constant).
     let f = render(
@@ -337,8 +343,9 @@ fn a_hundred_thousand_samples_of_a_constant_pixel_stay_exact() {
             ..Opts::default()
         },
     );
-    for v in f.mean(0).to_array() {
-        assert!((v - 1.0).abs() <= 1e-6, "{v}");
-    }
     assert_eq!(f.count(0), 100_000);
+    for v in f.mean(0).to_array() {
+        let le = le as f64; // the f32 emission, exactly
+        assert!((v - le).abs() <= 1e-9 * le, "{v} vs {le}");
+    }
 }

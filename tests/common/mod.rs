@@ -108,7 +108,8 @@ pub fn chi2_z(chi2: f64, dof: f64) -> f64 {
 
 /// Pearson's chi-square of observed counts against expected probabilities (summing to at
 /// most 1; the rest is an implicit "elsewhere" bin), pooling bins whose expected count is
-/// below 5. Returns (chi², degrees of freedom).
+/// below 5 (a pool still below 5 joins the bin of smallest expectation, so no observation
+/// is ever dropped). Returns (chi², degrees of freedom).
 pub fn chi2(observed: &[u64], prob: &[f64], n: u64) -> (f64, f64) {
     let n = n as f64;
     let mut obs_total = 0u64;
@@ -127,11 +128,19 @@ pub fn chi2(observed: &[u64], prob: &[f64], n: u64) -> (f64, f64) {
     let rest_e = (1.0 - prob.iter().sum::<f64>()).max(0.0) * n;
     pool_o += (n - obs_total as f64).max(0.0);
     pool_e += rest_e;
-    if pool_e >= 5.0 {
-        pairs.push((pool_o, pool_e));
-    } else if pool_o > 0.0 && pool_e < 1e-3 * n.sqrt() {
+    if pool_o > 0.0 && pool_e < 1e-3 * n.sqrt() {
         // Samples landed where the density says almost nothing can: certainly wrong.
         return (f64::INFINITY, 1.0);
+    }
+    if pool_e >= 5.0 || pairs.is_empty() {
+        pairs.push((pool_o, pool_e));
+    } else if pool_o > 0.0 || pool_e > 0.0 {
+        let smallest = pairs
+            .iter_mut()
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+            .expect("not empty");
+        smallest.0 += pool_o;
+        smallest.1 += pool_e;
     }
     let chi2 = pairs.iter().map(|(o, e)| (o - e) * (o - e) / e).sum();
     (chi2, (pairs.len() as f64 - 1.0).max(1.0))
