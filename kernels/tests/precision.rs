@@ -169,6 +169,13 @@ fn smallpt_walls_are_hit_within_1e3() {
         sum_err / n as f64
     );
     assert!(worst <= 1e-3, "max error {worst} for {worst_ray:?}");
+    // The rays must be hard enough that the simpler forms fail on them, or the bound
+    // above proves nothing about the anchors.
+    assert!(
+        worst_plain > 1.0 && plain_wrong > n / 100,
+        "without anchors only {worst_plain} and {plain_wrong} wrong walls"
+    );
+    assert!(worst_textbook > 1.0, "textbook f32 only {worst_textbook}");
 }
 
 #[test]
