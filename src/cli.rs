@@ -75,7 +75,7 @@ pub struct CurveArgs {
     /// The scene file.
     pub scene: PathBuf,
     /// Reference image (EXR) to measure against.
-    #[arg(long, conflicts_with = "reference_spp")]
+    #[arg(long, conflicts_with_all = ["reference_spp", "reference_method"])]
     pub reference: Option<PathBuf>,
     /// Render (and cache) the reference at this many spp.
     #[arg(long, default_value_t = 4096)]
@@ -253,6 +253,9 @@ pub struct BenchArgs {
     pub plot: Option<PathBuf>,
 }
 
+/// Most rays per bench scene (16 Mi rays hold 512 MiB in packets, plus the hits).
+pub const MAX_BENCH_RAYS: usize = 1 << 24;
+
 /// Process exit status for a run that completed but found a failed check.
 pub const EXIT_CHECK_FAILED: i32 = 1;
 
@@ -270,12 +273,38 @@ pub fn run(cli: Cli) -> Result<i32> {
     }
 }
 
-fn curve_cmd(a: CurveArgs) -> Result<i32> {
-    for (name, v) in [("--width", a.width), ("--height", a.height)] {
+/// The image size limits every command that renders applies.
+fn check_size(w: u32, h: u32) -> Result<()> {
+    for (name, v) in [("--width", w), ("--height", h)] {
         if v == 0 || v > limits::MAX_SIDE {
             bail!("{name} must be in 1..={}, got {v}", limits::MAX_SIDE);
         }
     }
+    if w as u64 * h as u64 > limits::MAX_PIXELS {
+        bail!("{w}×{h} exceeds the limit of {} pixels", limits::MAX_PIXELS);
+    }
+    Ok(())
+}
+
+/// `--max-depth`, or the scene's, checked.
+fn check_depth(arg: Option<u32>, scene: &Scene) -> Result<u32> {
+    let d = arg.unwrap_or(scene.render.max_depth);
+    if d == 0 || d > limits::MAX_DEPTH {
+        bail!("--max-depth must be in 1..={}, got {d}", limits::MAX_DEPTH);
+    }
+    Ok(d)
+}
+
+/// A thread count, checked.
+fn check_threads(t: usize) -> Result<usize> {
+    if t == 0 || t > limits::MAX_THREADS {
+        bail!("--threads must be in 1..={}, got {t}", limits::MAX_THREADS);
+    }
+    Ok(t)
+}
+
+fn curve_cmd(a: CurveArgs) -> Result<i32> {
+    check_size(a.width, a.height)?;
     if !(a.budget > 0.0 && a.budget.is_finite()) {
         bail!(
             "--budget must be a positive number of seconds, got {}",
@@ -289,17 +318,8 @@ fn curve_cmd(a: CurveArgs) -> Result<i32> {
         bail!("--reference-spp must be in 1..={}", limits::MAX_SPP);
     }
     let scene = Scene::load(&a.scene)?;
-    let max_depth = a.max_depth.unwrap_or(scene.render.max_depth);
-    if max_depth == 0 || max_depth > limits::MAX_DEPTH {
-        bail!(
-            "--max-depth must be in 1..={}, got {max_depth}",
-            limits::MAX_DEPTH
-        );
-    }
-    let threads = a.threads.unwrap_or_else(rayon::current_num_threads);
-    if threads == 0 || threads > 1024 {
-        bail!("--threads must be in 1..=1024, got {threads}");
-    }
+    let max_depth = check_depth(a.max_depth, &scene)?;
+    let threads = check_threads(a.threads.unwrap_or_else(rayon::current_num_threads))?;
     let settings = crate::curve::Settings {
         scene: a.scene.clone(),
         width: a.width,
@@ -322,7 +342,7 @@ fn curve_cmd(a: CurveArgs) -> Result<i32> {
         max_depth,
     };
     let mut err = std::io::stderr().lock();
-    let points = crate::curve::run(&settings, &mut err)?;
+    let points = crate::curve::run(&settings, scene, &mut err)?;
     let mut out = std::io::stdout().lock();
     crate::curve::table(&points, a.target, &mut out)?;
     writeln!(
@@ -347,6 +367,9 @@ fn diff_cmd(a: DiffArgs) -> Result<i32> {
         );
     }
     if let Some(p) = &a.heatmap {
+        if image_io::format_of(p).ok() != Some(image::ImageFormat::Png) {
+            bail!("{}: --heatmap writes a .png file", p.display());
+        }
         image_io::check_writable(p)?;
     }
     let m = crate::metrics::compare(&ia, &ib, wa, ha, a.epsilon);
@@ -382,13 +405,16 @@ fn diff_cmd(a: DiffArgs) -> Result<i32> {
 
 /// Set by Ctrl-C; renders stop at the next wave.
 pub static STOP: AtomicBool = AtomicBool::new(false);
+/// Set while the outputs are written, which a second Ctrl-C then no longer cuts short.
+static WRITING: AtomicBool = AtomicBool::new(false);
 
 fn install_ctrlc() {
     static ONCE: std::sync::Once = std::sync::Once::new();
     ONCE.call_once(|| {
-        // A second Ctrl-C while the first is being honoured exits at once.
+        // A second Ctrl-C while the first is being honoured exits at once, unless the
+        // outputs are being written (exiting then would leave a temporary file behind).
         let _ = ctrlc::set_handler(|| {
-            if STOP.swap(true, Ordering::SeqCst) {
+            if STOP.swap(true, Ordering::SeqCst) && !WRITING.load(Ordering::SeqCst) {
                 std::process::exit(EXIT_INTERRUPTED);
             }
         });
@@ -431,14 +457,7 @@ fn render_cmd(a: RenderArgs) -> Result<i32> {
     if let Some(x) = a.height {
         h = x;
     }
-    for (name, v) in [("--width", w), ("--height", h)] {
-        if v == 0 || v > limits::MAX_SIDE {
-            bail!("{name} must be in 1..={}, got {v}", limits::MAX_SIDE);
-        }
-    }
-    if w as u64 * h as u64 > limits::MAX_PIXELS {
-        bail!("{w}×{h} exceeds the limit of {} pixels", limits::MAX_PIXELS);
-    }
+    check_size(w, h)?;
     let budget = match (a.spp, a.time) {
         (Some(n), _) => {
             if n == 0 || n > limits::MAX_SPP {
@@ -454,20 +473,14 @@ fn render_cmd(a: RenderArgs) -> Result<i32> {
         }
         (None, None) => Budget::Spp(scene.render.spp),
     };
-    let max_depth = a.max_depth.unwrap_or(scene.render.max_depth);
-    if max_depth == 0 || max_depth > limits::MAX_DEPTH {
-        bail!(
-            "--max-depth must be in 1..={}, got {max_depth}",
-            limits::MAX_DEPTH
-        );
-    }
-    let threads = a.threads.unwrap_or_else(rayon::current_num_threads);
-    if threads == 0 || threads > 1024 {
-        bail!("--threads must be in 1..=1024, got {threads}");
-    }
+    let max_depth = check_depth(a.max_depth, &scene)?;
+    let threads = check_threads(a.threads.unwrap_or_else(rayon::current_num_threads))?;
     let exposure = a.exposure.unwrap_or(scene.render.exposure);
-    if !exposure.is_finite() {
-        bail!("--exposure must be finite");
+    if !(exposure.abs() as f64 <= limits::MAX_EXPOSURE) {
+        bail!(
+            "--exposure must be in -{0}..={0} stops, got {exposure}",
+            limits::MAX_EXPOSURE
+        );
     }
     // Outputs: named or default, all checked before any work.
     let mut png = a.output.clone();
@@ -508,6 +521,14 @@ fn render_cmd(a: RenderArgs) -> Result<i32> {
     if let Some(p) = &a.stats_json {
         image_io::check_writable(p)?;
     }
+    let mut named: Vec<&Path> = outputs.iter().map(|(p, _)| p.as_path()).collect();
+    named.extend(a.stats_json.as_deref());
+    for (i, p) in named.iter().enumerate() {
+        let same = |q: &Path| std::path::absolute(p).ok() == std::path::absolute(q).ok();
+        if named[..i].iter().any(|q| same(q)) {
+            bail!("{}: named for two outputs", p.display());
+        }
+    }
     if let Some(d) = &a.strategies {
         if a.method == Method::Pt {
             bail!("--strategies needs --method bdpt or lt (the path tracer has no (s, t) split)");
@@ -544,6 +565,7 @@ fn render_cmd(a: RenderArgs) -> Result<i32> {
     if let Some(b) = &bar {
         b.finish_and_clear();
     }
+    WRITING.store(true, Ordering::SeqCst);
     let rgb = out.film.rgb();
     for (p, _) in &outputs {
         let bytes = image_io::encode_for(p, &rgb, w, h, exposure)?;
@@ -702,13 +724,11 @@ fn write_strategies(
                 &image_io::encode_exr(&raw, w, h)?,
             )?;
         }
-        let png = image::load_from_memory(&image_io::encode_png(&rgb, w, h, exposure)?)?.to_rgb8();
+        let png = image_io::tonemap(&rgb, w, h, exposure)?;
         let (cx, cy) = (s * (w + gap), (s + t - 2) * (h + gap));
         image::imageops::replace(&mut sheet, &png, cx as i64, cy as i64);
     }
-    let mut bytes = std::io::Cursor::new(Vec::new());
-    sheet.write_to(&mut bytes, image::ImageFormat::Png)?;
-    image_io::write_atomic(&dir.join("contact.png"), bytes.get_ref())
+    image_io::write_atomic(&dir.join("contact.png"), &image_io::png_bytes(&sheet)?)
 }
 
 fn progress_bar(quiet: bool, budget: Budget) -> Option<indicatif::ProgressBar> {
@@ -774,17 +794,36 @@ fn bench_cmd(a: BenchArgs) -> Result<i32> {
     if a.spheres.is_empty() {
         bail!("--spheres needs at least one count");
     }
-    if let Some(&n) = a.spheres.iter().find(|&&n| n > 1 << 20) {
-        bail!("--spheres {n} is more than the bench supports (1048576)");
+    if let Some(&n) = a
+        .spheres
+        .iter()
+        .find(|&&n| n.saturating_add(a.planes) > limits::MAX_PRIMITIVES)
+    {
+        bail!(
+            "--spheres {n} with --planes {} is more than {} primitives",
+            a.planes,
+            limits::MAX_PRIMITIVES
+        );
     }
-    if a.threads.is_empty() || a.threads.contains(&0) {
-        bail!("--threads needs thread counts of at least 1");
+    if a.threads.is_empty() {
+        bail!("--threads needs at least one thread count");
+    }
+    for &t in &a.threads {
+        check_threads(t)?;
     }
     if !(a.seconds > 0.0 && a.seconds.is_finite()) {
         bail!("--seconds must be a positive number, got {}", a.seconds);
     }
-    if a.n_rays < 8 {
-        bail!("--n-rays must be at least 8");
+    if !(8..=MAX_BENCH_RAYS).contains(&a.n_rays) {
+        bail!("--n-rays must be in 8..={MAX_BENCH_RAYS}, got {}", a.n_rays);
+    }
+    if let Some(p) = &a.plot
+        && p.extension().and_then(|e| e.to_str()) != Some("svg")
+    {
+        bail!(
+            "{}: --plot names the SVG (the PNG is written beside it)",
+            p.display()
+        );
     }
     let cells = (a.spheres.len() * a.kernel.len() * a.threads.len()) as f64;
     let budget = a.seconds / cells;

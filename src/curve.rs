@@ -128,7 +128,8 @@ fn reference(s: &Settings, scene: &Scene, log: &mut dyn Write) -> Result<(Vec<f3
                 .with_context(|| format!("{}: cannot read", s.scene.display()))?;
             let mut h = fnv(&src, 0xcbf2_9ce4_8422_2325);
             let key = format!(
-                "{}x{} {} spp {} depth {} seed {}",
+                "neumann {} {}x{} {} spp {} depth {} seed {}",
+                env!("CARGO_PKG_VERSION"),
                 s.width,
                 s.height,
                 method.name(),
@@ -172,16 +173,17 @@ fn reference(s: &Settings, scene: &Scene, log: &mut dyn Write) -> Result<(Vec<f3
     }
 }
 
-/// Renders every series, measuring at each pass; writes `curve.csv`, `curve.svg`,
+/// Renders every series of `scene` (loaded from `s.scene`, whose bytes also key the cached
+/// reference), measuring at each pass; writes `curve.csv`, `curve.svg`,
 /// `curve.png` into the output directory and returns the points.
-pub fn run(s: &Settings, log: &mut dyn Write) -> Result<Vec<Point>> {
+pub fn run(s: &Settings, scene: Scene, log: &mut dyn Write) -> Result<Vec<Point>> {
     if s.methods.is_empty() || s.backends.is_empty() {
         bail!("need at least one method and one backend");
     }
     std::fs::create_dir_all(&s.out)
         .with_context(|| format!("{}: cannot create", s.out.display()))?;
     image_io::check_writable(&s.out.join("curve.csv"))?;
-    let scene = Scene::load(&s.scene)?.with_size(s.width, s.height);
+    let scene = scene.with_size(s.width, s.height);
     let (refimg, _) = reference(s, &scene, log)?;
     let series = s.methods.len() * s.backends.len();
     let each = s.budget / series as f64;

@@ -7,7 +7,7 @@ use std::io::Cursor;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, anyhow, bail};
-use image::{ImageFormat, Rgb32FImage, RgbImage};
+use image::{ImageBuffer, ImageFormat, Rgb, RgbImage};
 
 /// sRGB transfer function (linear → encoded), on [0, 1].
 #[inline]
@@ -46,8 +46,9 @@ pub fn format_of(path: &Path) -> Result<ImageFormat> {
     }
 }
 
-/// Encodes linear RGB (interleaved f32) as a tone-mapped 8-bit sRGB PNG.
-pub fn encode_png(rgb: &[f32], width: u32, height: u32, exposure: f32) -> Result<Vec<u8>> {
+/// Tone-maps linear RGB (interleaved f32): exposure, clamp to [0, 1], sRGB, 8 bit; NaN and
+/// inf become black.
+pub fn tonemap(rgb: &[f32], width: u32, height: u32, exposure: f32) -> Result<RgbImage> {
     let scale = exposure.exp2();
     let bytes: Vec<u8> = rgb
         .iter()
@@ -56,15 +57,24 @@ pub fn encode_png(rgb: &[f32], width: u32, height: u32, exposure: f32) -> Result
             (srgb_encode(v.clamp(0.0, 1.0)) * 255.0 + 0.5) as u8
         })
         .collect();
-    let img = RgbImage::from_raw(width, height, bytes).ok_or_else(|| anyhow!("bad image size"))?;
+    RgbImage::from_raw(width, height, bytes).ok_or_else(|| anyhow!("bad image size"))
+}
+
+/// Encodes an 8-bit image as PNG.
+pub fn png_bytes(img: &RgbImage) -> Result<Vec<u8>> {
     let mut out = Cursor::new(Vec::new());
     img.write_to(&mut out, ImageFormat::Png)?;
     Ok(out.into_inner())
 }
 
-/// Encodes linear RGB (interleaved f32) as OpenEXR.
+/// Encodes linear RGB (interleaved f32) as a tone-mapped 8-bit sRGB PNG.
+pub fn encode_png(rgb: &[f32], width: u32, height: u32, exposure: f32) -> Result<Vec<u8>> {
+    png_bytes(&tonemap(rgb, width, height, exposure)?)
+}
+
+/// Encodes linear RGB (interleaved f32) as OpenEXR (from the caller's buffer, no copy).
 pub fn encode_exr(rgb: &[f32], width: u32, height: u32) -> Result<Vec<u8>> {
-    let img = Rgb32FImage::from_raw(width, height, rgb.to_vec())
+    let img = ImageBuffer::<Rgb<f32>, &[f32]>::from_raw(width, height, rgb)
         .ok_or_else(|| anyhow!("bad image size"))?;
     let mut out = Cursor::new(Vec::new());
     img.write_to(&mut out, ImageFormat::OpenExr)?;

@@ -11,7 +11,7 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::{FontStyle, register_font};
 
-use crate::image_io::write_atomic;
+use crate::image_io::{png_bytes, write_atomic};
 
 static FONT: Once = Once::new();
 
@@ -176,9 +176,7 @@ pub fn loglog(svg: &Path, png: &Path, c: &LogLog) -> Result<()> {
 
 fn write_png(path: &Path, rgb: Vec<u8>, (w, h): (u32, u32)) -> Result<()> {
     let img = image::RgbImage::from_raw(w, h, rgb).ok_or_else(|| anyhow!("bad buffer"))?;
-    let mut out = std::io::Cursor::new(Vec::new());
-    img.write_to(&mut out, image::ImageFormat::Png)?;
-    write_atomic(path, out.get_ref())
+    write_atomic(path, &png_bytes(&img)?)
 }
 
 /// A false-colour map of per-pixel values (e.g. |a − b|) with a colour bar, as PNG.

@@ -243,7 +243,8 @@ pub fn render_observed(
             rays,
         });
         paused += t_obs.elapsed().as_secs_f64();
-        if stop.load(Ordering::Relaxed) {
+        let complete = matches!(job.budget, Budget::Spp(target) if spp >= target);
+        if stop.load(Ordering::Relaxed) && !complete {
             interrupted = true;
             break;
         }

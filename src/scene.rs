@@ -35,6 +35,10 @@ pub mod limits {
     pub const MAX_MATERIALS: usize = 1 << 16;
     /// Largest magnitude of any coordinate or radius.
     pub const MAX_COORD: f64 = 1e7;
+    /// Largest magnitude of a PNG exposure, in stops.
+    pub const MAX_EXPOSURE: f64 = 64.0;
+    /// Most worker threads.
+    pub const MAX_THREADS: usize = 1024;
 }
 
 /// An error in a scene file: where it is and what is wrong.
@@ -309,7 +313,14 @@ fn finite3(ctx: &Ctx, v: &Spanned<[f64; 3]>, field: &str) -> Result<DVec3, Scene
     Ok(DVec3::from_array(a))
 }
 
-fn colour(ctx: &Ctx, v: &Spanned<[f64; 3]>, field: &str, max: f64) -> Result<Vec3, SceneError> {
+/// A non-negative RGB triple, at most `max` per channel if given (radiances are bounded only
+/// by `finite3`'s [`limits::MAX_COORD`]).
+fn colour(
+    ctx: &Ctx,
+    v: &Spanned<[f64; 3]>,
+    field: &str,
+    max: Option<f64>,
+) -> Result<Vec3, SceneError> {
     let c = finite3(ctx, v, field)?;
     if c.min_element() < 0.0 {
         return ctx.err(
@@ -320,7 +331,7 @@ fn colour(ctx: &Ctx, v: &Spanned<[f64; 3]>, field: &str, max: f64) -> Result<Vec
             ),
         );
     }
-    if c.max_element() > max {
+    if let Some(max) = max.filter(|&m| c.max_element() > m) {
         return ctx.err(
             v.span(),
             format!(
@@ -438,7 +449,14 @@ fn build(ctx: &Ctx, def: FileDef) -> Result<Scene, SceneError> {
             render.seed = int_in(ctx, v, "render.seed", 0, i64::MAX)? as u64;
         }
         if let Some(v) = &r.exposure {
-            render.exposure = float_in(ctx, v, "render.exposure", -64.0, 64.0, false)? as f32;
+            render.exposure = float_in(
+                ctx,
+                v,
+                "render.exposure",
+                -limits::MAX_EXPOSURE,
+                limits::MAX_EXPOSURE,
+                false,
+            )? as f32;
         }
         if render.width as u64 * render.height as u64 > limits::MAX_PIXELS {
             return ctx.err_here(format!(
@@ -521,7 +539,7 @@ fn build(ctx: &Ctx, def: FileDef) -> Result<Scene, SceneError> {
     let camera = Camera::new(eye, forward, up, fov, near, render.width, render.height);
 
     let background = match &def.background {
-        Some(b) => colour(ctx, b, "background", 1e9)?,
+        Some(b) => colour(ctx, b, "background", None)?,
         None => Vec3::ZERO,
     };
 
@@ -541,7 +559,7 @@ fn build(ctx: &Ctx, def: FileDef) -> Result<Scene, SceneError> {
         let atf = |v| Spanned::new(m.span(), v);
         let mat = match m.get_ref() {
             MaterialDef::Diffuse { albedo } => Material::Diffuse {
-                albedo: colour(ctx, &at(*albedo), &field("albedo"), 1.0)?,
+                albedo: colour(ctx, &at(*albedo), &field("albedo"), Some(1.0))?,
             },
             MaterialDef::Glossy { albedo, sigma } => {
                 let s = float_in(ctx, &atf(*sigma), &field("sigma"), 0.0, 90.0, true)?;
@@ -556,17 +574,17 @@ fn build(ctx: &Ctx, def: FileDef) -> Result<Scene, SceneError> {
                     );
                 }
                 Material::Glossy {
-                    albedo: colour(ctx, &at(*albedo), &field("albedo"), 1.0)?,
+                    albedo: colour(ctx, &at(*albedo), &field("albedo"), Some(1.0))?,
                     lobe: GaussianLobe::new((s as f32).to_radians()),
                 }
             }
             MaterialDef::Mirror { reflectance } => Material::Mirror {
-                reflectance: colour(ctx, &at(*reflectance), &field("reflectance"), 1.0)?,
+                reflectance: colour(ctx, &at(*reflectance), &field("reflectance"), Some(1.0))?,
             },
             MaterialDef::Glass { ior, tint } => Material::Glass {
                 ior: float_in(ctx, &atf(*ior), &field("ior"), 1.0, 4.0, false)? as f32,
                 tint: match tint {
-                    Some(t) => colour(ctx, &at(*t), &field("tint"), 1.0)?,
+                    Some(t) => colour(ctx, &at(*t), &field("tint"), Some(1.0))?,
                     None => Vec3::ONE,
                 },
             },
@@ -627,7 +645,7 @@ fn build(ctx: &Ctx, def: FileDef) -> Result<Scene, SceneError> {
         }
         let material = find_material(&d.material, &what)?;
         let emission = match &d.emission {
-            Some(e) => colour(ctx, e, &format!("{what}.emission"), 1e9)?,
+            Some(e) => colour(ctx, e, &format!("{what}.emission"), None)?,
             None => Vec3::ZERO,
         };
         spheres.push(SphereObj {

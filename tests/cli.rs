@@ -105,6 +105,19 @@ fn bad_bench_arguments_exit_2_with_a_message() {
         (vec!["bench", "--seconds=-1"], "--seconds"),
         (vec!["bench", "--spheres", "x"], "invalid value"),
         (vec!["bench", "--rays", "sideways"], "invalid value"),
+        (
+            vec!["bench", "--n-rays", "1152921504606846976"],
+            "--n-rays must be in 8..=16777216",
+        ),
+        (
+            vec!["bench", "--threads", "100000"],
+            "--threads must be in 1..=1024",
+        ),
+        (
+            vec!["bench", "--planes", "2000000"],
+            "more than 1048576 primitives",
+        ),
+        (vec!["bench", "--plot", "chart.png"], "--plot names the SVG"),
         (vec!["frobnicate"], "unrecognized subcommand"),
     ] {
         let out = neumann(&args);
@@ -371,6 +384,31 @@ fn bad_scenes_and_arguments_exit_2_naming_the_place_and_write_nothing() {
             vec!["render", s, "-o", p, "--backend", "gpu"],
             "invalid value 'gpu'",
         ),
+        (
+            vec!["render", s, "-o", p, "--exposure", "1000"],
+            "--exposure must be in -64..=64",
+        ),
+        (
+            vec!["render", s, "-o", p, "--stats-json", p],
+            "named for two outputs",
+        ),
+        (
+            vec![
+                "curve",
+                s,
+                "--width",
+                "16384",
+                "--height",
+                "16384",
+                "--out",
+                d.join("curve-huge").to_str().unwrap(),
+            ],
+            "exceeds the limit of 67108864 pixels",
+        ),
+        (
+            vec!["curve", s, "--reference", p, "--reference-method", "pt"],
+            "cannot be used with",
+        ),
     ] {
         let out = neumann(&args);
         let err = String::from_utf8(out.stderr).unwrap();
@@ -540,4 +578,16 @@ fn diff_reports_metrics_and_rejects_mismatched_sizes() {
     assert_eq!(bad.status.code(), Some(2));
     let err = String::from_utf8(bad.stderr).unwrap();
     assert!(err.contains("3×2") && err.contains("4×2"), "{err}");
+    let jpg = d.join("heat.jpg");
+    let bad = neumann(&[
+        "diff",
+        a.to_str().unwrap(),
+        b.to_str().unwrap(),
+        "--heatmap",
+        jpg.to_str().unwrap(),
+    ]);
+    assert_eq!(bad.status.code(), Some(2));
+    let err = String::from_utf8(bad.stderr).unwrap();
+    assert!(err.contains("--heatmap writes a .png file"), "{err}");
+    assert!(!jpg.exists());
 }
