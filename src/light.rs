@@ -10,6 +10,7 @@ use std::f64::consts::{PI, TAU};
 
 use glam::{DVec3, Vec3};
 
+use crate::sampling::one_minus_cos_cone;
 use crate::scene::SphereObj;
 
 #[derive(Clone, Debug, PartialEq)]
@@ -22,14 +23,22 @@ pub struct SphereLight {
     inv_radius: f64,
 }
 
+/// Resolution of the light selection: [`Lights::choose`] takes a 24-bit uniform, so the
+/// selection probabilities are multiples of 2⁻²⁴, exactly.
+const SELECT_UNITS: u32 = 1 << 24;
+
 /// All lights, with a selection distribution proportional to power
 /// (luminance of the emission × surface area).
 #[derive(Clone, Debug, Default)]
 pub struct Lights {
     pub list: Vec<SphereLight>,
-    /// Selection probability of each light.
+    /// Selection probability of each light: exactly the probability with which
+    /// [`Lights::choose`] picks it (at least 2⁻²⁴, so no light is never chosen).
     pub pmf: Vec<f32>,
-    cdf: Vec<f32>,
+    /// Selection probability per unit area of each light's surface, `pmf / (4π r²)`.
+    pub area_pdf: Vec<f32>,
+    /// Cumulative selection units (of [`SELECT_UNITS`]).
+    cdf: Vec<u32>,
     /// Light index of each sphere (`u32::MAX` for spheres that do not emit).
     of_sphere: Vec<u32>,
 }
@@ -37,13 +46,11 @@ pub struct Lights {
 /// A sampled light point.
 #[derive(Clone, Copy, Debug)]
 pub struct LightSample {
-    pub light: usize,
     /// The point on the light and the light's outward normal there.
     pub point: Vec3,
     pub normal: Vec3,
-    /// Unit direction from the shading point to `point`, and the distance.
+    /// Unit direction from the shading point to `point`.
     pub wi: Vec3,
-    pub dist: f32,
     /// Density per steradian at the shading point, light selection included.
     pub pdf: f32,
     pub emission: Vec3,
@@ -70,22 +77,31 @@ impl Lights {
                     emission: s.emission,
                     inv_radius: 1.0 / s.radius,
                 });
-                // Power up to a constant; floor the luminance so a pure-blue light counts.
-                let lum =
-                    (luminance(s.emission) as f64).max(1e-3 * s.emission.max_element() as f64);
-                power.push(lum * s.radius * s.radius);
+                // Power up to a constant (luminance >= 0.0722 max channel, so > 0 here).
+                power.push(luminance(s.emission) as f64 * s.radius * s.radius);
             }
         }
+        // Whole selection units: one for every light, the other U - n shared in proportion
+        // to power (rounded down), the remainder to the most powerful light. Scenes hold at
+        // most 2^20 primitives, fewer than the 2^24 units.
+        assert!(power.len() < SELECT_UNITS as usize, "too many lights");
         let total: f64 = power.iter().sum();
-        let mut acc = 0.0;
-        for p in &power {
-            let q = p / total;
-            l.pmf.push(q as f32);
-            acc += q;
-            l.cdf.push(acc as f32);
+        let share = (SELECT_UNITS - power.len() as u32) as f64;
+        let mut units: Vec<u32> = power
+            .iter()
+            .map(|p| 1 + (p / total * share).floor() as u32)
+            .collect();
+        if let Some(big) = (0..units.len()).max_by(|&a, &b| power[a].total_cmp(&power[b])) {
+            units[big] += SELECT_UNITS - units.iter().sum::<u32>();
         }
-        if let Some(last) = l.cdf.last_mut() {
-            *last = 1.0;
+        let mut acc = 0;
+        for (u, light) in units.iter().zip(&l.list) {
+            let pmf = *u as f64 / SELECT_UNITS as f64;
+            l.pmf.push(pmf as f32);
+            l.area_pdf
+                .push((pmf / (4.0 * PI * light.radius * light.radius)) as f32);
+            acc += u;
+            l.cdf.push(acc);
         }
         l
     }
@@ -107,11 +123,13 @@ impl Lights {
         }
     }
 
-    /// Chooses a light with probability `pmf`.
+    /// Chooses a light with probability `pmf`, exactly for `u` a multiple of 2⁻²⁴ in
+    /// [0, 1) (as [`crate::rng::Rng::f32`] draws).
     #[inline]
     pub fn choose(&self, u: f32) -> usize {
+        let k = (u * SELECT_UNITS as f32) as u32;
         self.cdf
-            .partition_point(|&c| c <= u)
+            .partition_point(|&c| c <= k)
             .min(self.list.len() - 1)
     }
 
@@ -125,19 +143,18 @@ impl Lights {
         let (c, r, inv_r) = (l.centre, l.radius, l.inv_radius);
         let x64 = x.as_dvec3();
         let to_c = c - x64;
-        let inv_dc = 1.0 / to_c.length();
-        let dc = to_c.length_squared() * inv_dc;
+        let dc = to_c.length();
+        let inv_dc = 1.0 / dc;
         if ((dc - r) * inv_r).abs() < 1e-5 {
             return None; // on the surface
         }
         let u0 = u[0] as f64;
         let (sp, cp) = crate::sampling::sin_cos(std::f32::consts::TAU * u[1]);
         let (sp, cp) = (sp as f64, cp as f64);
-        let (point, normal, pdf_w, wi, dist) = if dc > r {
-            // Uniform in the cone: 1 - cos θ uniform in [0, 1 - cos θmax].
-            let sin_max = r * inv_dc;
-            let sin2_max = sin_max * sin_max;
-            let omc = sin2_max / (1.0 + (1.0 - sin2_max).max(0.0).sqrt());
+        let (point, normal, pdf_w, wi) = if dc > r {
+            // Uniform in the cone: 1 - cos θ uniform in [0, 1 - cos θmax] (the same value
+            // as `pdf` computes).
+            let omc = one_minus_cos_cone(r, dc);
             let one_minus_cos = u0 * omc;
             let cos_t = 1.0 - one_minus_cos;
             let sin2_t = (one_minus_cos * (2.0 - one_minus_cos)).max(0.0);
@@ -148,18 +165,11 @@ impl Lights {
                 .clamp(-1.0, 1.0);
             let sin_a = (1.0 - cos_a * cos_a).max(0.0).sqrt();
             let w = to_c * inv_dc;
-            let (t, b) = basis64(w);
+            let (t, b) = w.any_orthonormal_pair();
             let n = t * (sin_a * cp) + b * (sin_a * sp) - w * cos_a;
             let p = c + n * r;
             let d = p - x64;
-            let inv_dist = 1.0 / d.length();
-            (
-                p,
-                n,
-                1.0 / (TAU * omc),
-                d * inv_dist,
-                d.length_squared() * inv_dist,
-            )
+            (p, n, 1.0 / (TAU * omc), d / d.length())
         } else {
             // Inside: uniform over the area.
             let z = 1.0 - 2.0 * u0;
@@ -173,23 +183,15 @@ impl Lights {
             if cos_l <= 0.0 {
                 return None;
             }
-            (
-                p,
-                n,
-                dist2 / (cos_l * 4.0 * PI * r * r),
-                d * inv_dist,
-                dist2 * inv_dist,
-            )
+            (p, n, dist2 / (cos_l * 4.0 * PI * r * r), d * inv_dist)
         };
-        if !(dist > 0.0 && pdf_w.is_finite() && pdf_w > 0.0) {
+        if !(wi.is_finite() && pdf_w.is_finite() && pdf_w > 0.0) {
             return None;
         }
         Some(LightSample {
-            light: j,
             point: point.as_vec3(),
             normal: normal.as_vec3(),
             wi: wi.as_vec3(),
-            dist: dist as f32,
             pdf: (pdf_w * self.pmf[j] as f64) as f32,
             emission: l.emission,
         })
@@ -206,7 +208,7 @@ impl Lights {
             return 0.0;
         }
         let pdf_w = if dc > r {
-            1.0 / (TAU * crate::sampling::one_minus_cos_cone(r, dc))
+            1.0 / (TAU * one_minus_cos_cone(r, dc))
         } else {
             let y64 = y.as_dvec3();
             let n = (y64 - c) / r;
@@ -222,13 +224,51 @@ impl Lights {
     }
 }
 
-/// Orthonormal pair around a unit f64 vector.
-fn basis64(n: DVec3) -> (DVec3, DVec3) {
-    let sign = 1.0f64.copysign(n.z);
-    let a = -1.0 / (sign + n.z);
-    let b = n.x * n.y * a;
-    (
-        DVec3::new(1.0 + sign * n.x * n.x * a, sign * b, -sign * n.x),
-        DVec3::new(b, sign + n.y * n.y * a, -n.y),
-    )
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sphere(x: f64, r: f64, e: f32) -> SphereObj {
+        SphereObj {
+            centre: DVec3::new(x, 0.0, 0.0),
+            radius: r,
+            material: 0,
+            emission: Vec3::splat(e),
+        }
+    }
+
+    /// Over every 24-bit uniform, `choose` picks each light exactly `pmf · 2^24` times, a
+    /// light 1e-12 as powerful as its neighbour included (an f32 CDF rounds it away).
+    #[test]
+    fn choose_realises_pmf_exactly_even_for_negligible_lights() {
+        let lights = Lights::new(&[
+            sphere(0.0, 600.0, 1.0),
+            sphere(1e3, 1e-3, 0.5),
+            sphere(0.0, 1.0, 0.0), // not a light
+            sphere(2e3, 30.0, 2.0),
+        ]);
+        assert_eq!(lights.len(), 3);
+        let mut counts = [0u64; 3];
+        for k in 0..SELECT_UNITS {
+            counts[lights.choose(k as f32 / SELECT_UNITS as f32)] += 1;
+        }
+        let mut sum = 0.0f64;
+        for (j, &c) in counts.iter().enumerate() {
+            assert!(c > 0, "light {j} is never chosen");
+            assert_eq!(
+                c as f64,
+                lights.pmf[j] as f64 * SELECT_UNITS as f64,
+                "light {j}"
+            );
+            sum += lights.pmf[j] as f64;
+        }
+        assert_eq!(sum, 1.0);
+        // Proportional to power where power is resolvable.
+        let p = [600.0f64 * 600.0, 1e-6 * 0.5, 900.0 * 2.0];
+        let ratio = (lights.pmf[2] as f64 / lights.pmf[0] as f64) / (p[2] / p[0]);
+        assert!((ratio - 1.0).abs() < 1e-5, "{ratio}");
+        let r = 30.0f64;
+        let area = lights.area_pdf[2] as f64 * 4.0 * PI * r * r;
+        assert!((area / lights.pmf[2] as f64 - 1.0).abs() < 1e-6);
+    }
 }

@@ -65,17 +65,19 @@ pub fn uniform_sphere(u: [f32; 2]) -> Vec3 {
 
 pub const UNIFORM_SPHERE_PDF: f32 = 0.25 * FRAC_1_PI;
 
-/// The power heuristic (β = 2) weight of a strategy with density `a` against one with `b`.
+/// The power heuristic (β = 2) weight of a strategy with density `a` against one with `b`,
+/// in the ratio form `1 / (1 + (b/a)²)`: no overflow or underflow of the squares, so
+/// `h(a, b) + h(b, a) = 1` for all non-negative densities (½ each when both are infinite).
 #[inline]
 pub fn power_heuristic(a: f32, b: f32) -> f32 {
-    let (a2, b2) = (a * a, b * b);
-    if a2 == 0.0 {
+    if !(a > 0.0) {
         return 0.0;
     }
-    if !(b2 < f32::INFINITY) || !(a2 < f32::INFINITY) {
-        return if a >= b { 1.0 } else { 0.0 };
+    let r = b / a;
+    if r.is_nan() {
+        return 0.5; // both infinite
     }
-    a2 / (a2 + b2)
+    1.0 / (1.0 + r * r)
 }
 
 /// Mirror reflection of `w` about the unit normal `n`.
@@ -150,5 +152,21 @@ mod tests {
         assert_eq!(power_heuristic(0.0, 1.0), 0.0);
         assert!((power_heuristic(1.0, 1.0) - 0.5).abs() < 1e-7);
         assert_eq!(power_heuristic(f32::INFINITY, 1.0), 1.0);
+        assert_eq!(power_heuristic(1.0, f32::INFINITY), 0.0);
+        assert_eq!(power_heuristic(0.0, 0.0), 0.0);
+        // The two weights sum to one where a² or b² would overflow or underflow.
+        for (a, b) in [
+            (3e20f32, 3e20),
+            (3e20, 1e20),
+            (f32::INFINITY, f32::INFINITY),
+            (1e-25, 1e-30),
+            (1e-25, 3e-25),
+            (f32::MAX, 1.0),
+        ] {
+            let s = power_heuristic(a, b) + power_heuristic(b, a);
+            assert!((s - 1.0).abs() < 1e-6, "h({a}, {b}) + h({b}, {a}) = {s}");
+        }
+        assert!((power_heuristic(3e20, 3e20) - 0.5).abs() < 1e-7);
+        assert!((power_heuristic(1e-25, 1e-30) - 1.0).abs() < 1e-6);
     }
 }

@@ -318,8 +318,7 @@ fn trace_light(
         let face = if rng.f32() < 0.5 { ns } else { -ns };
         let dir = to_world(cosine_hemisphere([rng.f32(), rng.f32()]), face);
         let cos_y0 = dir.dot(face);
-        let r2 = (l.radius * l.radius) as f32;
-        let area_pdf = lights.pmf[j] / (4.0 * std::f32::consts::PI * r2);
+        let area_pdf = lights.area_pdf[j];
         let emission_pdf_w = area_pdf * cos_y0 / std::f32::consts::TAU;
         if !(cos_y0 > 0.0 && emission_pdf_w > 0.0) {
             continue;
@@ -716,7 +715,7 @@ fn camera_step(
     // (0, t): an emitter hit.
     if let Some(j) = s.light {
         let l = &lights.list[j];
-        let area_pdf = lights.pmf[j] / (4.0 * std::f32::consts::PI * (l.radius * l.radius) as f32);
+        let area_pdf = lights.area_pdf[j];
         let direct = depth == 1;
         let nee = if direct || p.prev_light == Some(j) {
             0.0
@@ -760,9 +759,7 @@ fn camera_step(
             {
                 let f = mat.eval(wo, ls.wi, s.n);
                 if f != Vec3::ZERO {
-                    let l = &lights.list[j];
-                    let area_pdf =
-                        lights.pmf[j] / (4.0 * std::f32::consts::PI * (l.radius * l.radius) as f32);
+                    let area_pdf = lights.area_pdf[j];
                     let cos_light = ls.normal.dot(ls.wi).abs();
                     let cos_cam = ls.wi.dot(s.n).abs();
                     let w = mis::weight_nee(
