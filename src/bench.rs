@@ -227,7 +227,6 @@ pub struct Settings {
     pub rays: RayKind,
     pub kernels: Vec<Kernel>,
     pub threads: usize,
-    pub seconds: f64,
     pub n_rays: usize,
     pub seed: u64,
 }

@@ -844,7 +844,6 @@ fn bench_cmd(a: BenchArgs) -> Result<i32> {
             rays: a.rays,
             kernels: a.kernel.clone(),
             threads,
-            seconds: a.seconds,
             n_rays: a.n_rays,
             seed: a.seed,
         };

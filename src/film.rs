@@ -21,11 +21,6 @@ impl StrategyFilms {
     pub fn count(&self) -> usize {
         self.weighted.len()
     }
-
-    /// (s, t) of image `i`.
-    pub fn strategy(&self, i: usize) -> (u32, u32) {
-        strategy_of(i)
-    }
 }
 
 #[derive(Clone, Debug)]
@@ -186,21 +181,6 @@ impl Film {
         self.sum[i] += v;
         self.sum2[i] += v * v;
         self.count[i] += 1;
-    }
-
-    /// Adds a tile's samples, pixel by pixel in sample order.
-    pub fn add_tile(&mut self, t: &TileSamples) {
-        let w = self.width as usize;
-        let y0 = t.tile.y0 as usize;
-        let rows = t.tile.h as usize;
-        let mut band = Band {
-            y0,
-            width: w,
-            sum: &mut self.sum[y0 * w..(y0 + rows) * w],
-            sum2: &mut self.sum2[y0 * w..(y0 + rows) * w],
-            count: &mut self.count[y0 * w..(y0 + rows) * w],
-        };
-        self.invalid += band.add_tile(t);
     }
 
     /// Adds many tiles, in parallel over bands of `rows` image rows; `tiles` must be sorted by

@@ -5,7 +5,7 @@
 //! normal (outward for spheres). Diffuse, glossy and mirror surfaces are two-sided; glass
 //! uses the side of `n` to tell entering from leaving.
 
-use std::f32::consts::{PI, TAU};
+use std::f32::consts::TAU;
 
 use glam::Vec3;
 
@@ -306,6 +306,3 @@ impl Material {
         }
     }
 }
-
-/// π, for tests and light maths.
-pub const PI_F32: f32 = PI;

@@ -27,18 +27,9 @@ impl Rng {
         Rng(Xoshiro256PlusPlus::seed_from_u64(h))
     }
 
-    pub fn next_u64(&mut self) -> u64 {
-        self.0.next_u64()
-    }
-
     /// Uniform in [0, 1), 24 random bits.
     pub fn f32(&mut self) -> f32 {
         (self.0.next_u64() >> 40) as f32 * (1.0 / (1u32 << 24) as f32)
-    }
-
-    /// Uniform in [0, 1), 53 random bits.
-    pub fn f64(&mut self) -> f64 {
-        (self.0.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
     }
 
     /// Uniform in [lo, hi).

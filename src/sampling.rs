@@ -1,25 +1,13 @@
 //! Warps from the unit square to directions, with their densities (per steradian).
 
-use std::f32::consts::{FRAC_1_PI, PI, TAU};
+use std::f32::consts::{FRAC_1_PI, TAU};
 
 use glam::Vec3;
-
-/// An orthonormal basis `(t, b, n)` around the unit vector `n` (Duff et al. 2017).
-#[inline]
-pub fn basis(n: Vec3) -> (Vec3, Vec3) {
-    let sign = 1.0f32.copysign(n.z);
-    let a = -1.0 / (sign + n.z);
-    let b = n.x * n.y * a;
-    (
-        Vec3::new(1.0 + sign * n.x * n.x * a, sign * b, -sign * n.x),
-        Vec3::new(b, sign + n.y * n.y * a, -n.y),
-    )
-}
 
 /// `local` (z up) expressed in the frame whose z axis is `n`.
 #[inline]
 pub fn to_world(local: Vec3, n: Vec3) -> Vec3 {
-    let (t, b) = basis(n);
+    let (t, b) = n.any_orthonormal_pair();
     t * local.x + b * local.y + n * local.z
 }
 
@@ -36,11 +24,6 @@ pub fn cosine_hemisphere(u: [f32; 2]) -> Vec3 {
     let r = u[0].sqrt();
     let (s, c) = sin_cos(TAU * u[1]);
     Vec3::new(r * c, r * s, (1.0 - u[0]).max(0.0).sqrt())
-}
-
-#[inline]
-pub fn cosine_hemisphere_pdf(cos: f32) -> f32 {
-    cos.max(0.0) * FRAC_1_PI
 }
 
 /// Uniform direction on the hemisphere around +z; density `1 / 2π`.
@@ -62,8 +45,6 @@ pub fn uniform_sphere(u: [f32; 2]) -> Vec3 {
     let (s, c) = sin_cos(TAU * u[1]);
     Vec3::new(r * c, r * s, z)
 }
-
-pub const UNIFORM_SPHERE_PDF: f32 = 0.25 * FRAC_1_PI;
 
 /// The power heuristic (β = 2) weight of a strategy with density `a` against one with `b`,
 /// in the ratio form `1 / (1 + (b/a)²)`: no overflow or underflow of the squares, so
@@ -102,30 +83,10 @@ pub fn one_minus_cos_cone(r: f64, d: f64) -> f64 {
 }
 
 pub const INV_PI: f32 = FRAC_1_PI;
-pub const PI_F: f32 = PI;
 
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn basis_is_orthonormal() {
-        for n in [
-            Vec3::Z,
-            -Vec3::Z,
-            Vec3::X,
-            Vec3::new(0.3, -0.4, 0.866).normalize(),
-        ] {
-            let (t, b) = basis(n);
-            for (x, y) in [(t, b), (t, n), (b, n)] {
-                assert!(x.dot(y).abs() < 1e-6);
-            }
-            for v in [t, b] {
-                assert!((v.length() - 1.0).abs() < 1e-6);
-            }
-            assert!(t.cross(b).dot(n) > 0.999, "right-handed");
-        }
-    }
 
     #[test]
     fn sin_cos_matches_libm() {

@@ -7,8 +7,6 @@ use neumann_kernels::{Geometry, Hit, LANES, Ray, RayBatch};
 
 /// Something that answers closest-hit and any-hit queries for batches of rays.
 pub trait Tracer: Sync {
-    /// Short name for reports ("scalar", "packet", "wide").
-    fn name(&self) -> &'static str;
     /// `hits[i]` = closest hit of ray `i` in its `(tmin, tmax)`.
     fn intersect(&self, rays: &RayBatch, hits: &mut [Hit]);
     /// `blocked[i]` = whether anything is hit by ray `i` in its `(tmin, tmax)`.
@@ -68,10 +66,6 @@ fn each_ray<T>(rays: &RayBatch, out: &mut [T], f: impl Fn(&Ray) -> T) {
 }
 
 impl Tracer for ScalarTracer<'_> {
-    fn name(&self) -> &'static str {
-        "scalar"
-    }
-
     fn intersect(&self, rays: &RayBatch, hits: &mut [Hit]) {
         each_ray(rays, hits, |r| self.0.intersect(r));
     }
@@ -82,10 +76,6 @@ impl Tracer for ScalarTracer<'_> {
 }
 
 impl Tracer for PacketTracer<'_> {
-    fn name(&self) -> &'static str {
-        "packet"
-    }
-
     fn intersect(&self, rays: &RayBatch, hits: &mut [Hit]) {
         check(rays, hits.len());
         let hits = &mut hits[..rays.len()];
@@ -114,10 +104,6 @@ impl Tracer for PacketTracer<'_> {
 }
 
 impl Tracer for WideTracer<'_> {
-    fn name(&self) -> &'static str {
-        "wide"
-    }
-
     fn intersect(&self, rays: &RayBatch, hits: &mut [Hit]) {
         each_ray(rays, hits, |r| self.0.intersect_wide(r));
     }

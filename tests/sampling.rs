@@ -10,7 +10,7 @@ use glam::{DVec3, Vec3};
 use neumann::light::Lights;
 use neumann::material::{GaussianLobe, Material, Sampling, Transport, fresnel};
 use neumann::rng::Rng;
-use neumann::sampling::{angle_between, basis, reflect, to_world};
+use neumann::sampling::{angle_between, reflect, to_world};
 use neumann::scene::SphereObj;
 
 /// Bins directions by (cos θ, φ) in the frame of `axis`, `nt × np` bins over
@@ -27,7 +27,7 @@ fn fit_range(
     mut sample: impl FnMut(&mut Rng) -> Option<Vec3>,
     density: impl Fn(Vec3) -> f64,
 ) -> f64 {
-    let (t, b) = basis(axis);
+    let (t, b) = axis.any_orthonormal_pair();
     let span = 1.0 - zmin;
     let bin = |w: Vec3| {
         let l = Vec3::new(w.dot(t), w.dot(b), w.dot(axis));
@@ -127,7 +127,7 @@ fn lobe_z(
     let (nt, np) = (24usize, 12usize);
     let tmax = (6.0 * sigma_deg.to_radians() as f64).min(PI);
     let mut counts = vec![0u64; nt * np];
-    let (t, b) = basis(axis);
+    let (t, b) = axis.any_orthonormal_pair();
     let mut rng = Rng::seeded(5);
     for _ in 0..N {
         let Some(w) = sample(&mut rng) else { continue };
@@ -259,7 +259,7 @@ impl GaussianLobeOf {
 /// frame of the mirror direction (θ out to 8σ or π), fine enough for a 0.01° lobe.
 fn glossy_albedo_by_quadrature(m: &Material, sigma: f32, wo: Vec3, n: Vec3) -> f64 {
     let axis = reflect(wo, n);
-    let (t, b) = basis(axis);
+    let (t, b) = axis.any_orthonormal_pair();
     let tmax = (8.0 * sigma.to_radians() as f64).min(PI);
     let (nt, np) = (600usize, 256usize);
     let (dt, dp) = (tmax / nt as f64, TAU / np as f64);
@@ -385,7 +385,7 @@ fn sphere_light_sampling_fits_from_outside_and_inside() {
             let omc = neumann::sampling::one_minus_cos_cone(r, dc);
             let (nu, np) = (20usize, 16usize);
             let mut counts = vec![0u64; nu * np];
-            let (t, b) = basis(axis);
+            let (t, b) = axis.any_orthonormal_pair();
             let mut rng = Rng::seeded(31);
             for _ in 0..N {
                 let w = lights.sample_one(0, x, [rng.f32(), rng.f32()]).unwrap().wi;

@@ -57,7 +57,7 @@ impl Geometry {
     #[inline]
     pub fn intersect(&self, ray: &Ray) -> Hit {
         let mut hit = Hit::none(ray.tmax);
-        self.spheres.intersect(ray, &mut hit, 0);
+        self.spheres.intersect(ray, &mut hit);
         self.planes.intersect(ray, &mut hit, self.plane_base());
         hit
     }
@@ -72,7 +72,7 @@ impl Geometry {
     #[inline]
     pub fn intersect8(&self, rays: &Ray8) -> Hit8 {
         let mut hit = Hit8::none(rays);
-        self.spheres.intersect8(rays, &mut hit, 0);
+        self.spheres.intersect8(rays, &mut hit);
         self.planes.intersect8(rays, &mut hit, self.plane_base());
         hit
     }
@@ -93,7 +93,7 @@ impl Geometry {
     #[inline]
     pub fn intersect_wide(&self, ray: &Ray) -> Hit {
         let mut hit = Hit::none(ray.tmax);
-        self.spheres.intersect_wide(ray, &mut hit, 0);
+        self.spheres.intersect_wide(ray, &mut hit);
         self.planes.intersect_wide(ray, &mut hit, self.plane_base());
         hit
     }

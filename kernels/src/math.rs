@@ -19,19 +19,6 @@ pub fn mul_add(a: f32, b: f32, c: f32) -> f32 {
     }
 }
 
-/// `c - a * b`, fused exactly when `wide::f32x8::mul_neg_add` fuses it.
-#[inline(always)]
-pub fn mul_neg_add(a: f32, b: f32, c: f32) -> f32 {
-    #[cfg(target_feature = "fma")]
-    {
-        (-a).mul_add(b, c)
-    }
-    #[cfg(not(target_feature = "fma"))]
-    {
-        c - a * b
-    }
-}
-
 /// `ax*bx + ay*by + az*bz`, evaluated as `fma(az, bz, fma(ay, by, ax*bx))`.
 #[inline(always)]
 pub fn dot3(ax: f32, ay: f32, az: f32, bx: f32, by: f32, bz: f32) -> f32 {
@@ -72,4 +59,16 @@ pub fn mul_sub(a: f32, b: f32, c: f32) -> f32 {
     {
         a * b - c
     }
+}
+
+/// Lane `l` of a block field, broadcast to all lanes (one `vbroadcastss` from the block).
+#[inline(always)]
+pub(crate) fn bc(v: &wide::f32x8, l: usize) -> wide::f32x8 {
+    wide::f32x8::splat(v.as_array()[l])
+}
+
+/// Lane `l` of a block field.
+#[inline(always)]
+pub(crate) fn ln(v: &wide::f32x8, l: usize) -> f32 {
+    v.as_array()[l]
 }

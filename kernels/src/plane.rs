@@ -8,7 +8,7 @@
 use glam::Vec3;
 use wide::{f32x8, i32x8};
 
-use crate::math::{PARALLEL_EPS2, dot3, dot3x8};
+use crate::math::{PARALLEL_EPS2, bc, dot3, dot3x8, ln};
 use crate::ray::{Hit, Hit8, LANES, Ray, Ray8};
 use crate::sphere::reduce_closest;
 
@@ -120,16 +120,6 @@ fn plane_t8(r: &Pre8, p: [f32x8; 3], n: [f32x8; 3]) -> f32x8 {
     (denom * denom)
         .simd_gt(r.par)
         .select(num / denom, f32x8::splat(f32::NAN))
-}
-
-#[inline(always)]
-fn bc(v: &f32x8, l: usize) -> f32x8 {
-    f32x8::splat(v.as_array()[l])
-}
-
-#[inline(always)]
-fn ln(v: &f32x8, l: usize) -> f32 {
-    v.as_array()[l]
 }
 
 impl Planes {

@@ -38,7 +38,7 @@
 use glam::{DVec3, Vec3};
 use wide::{f32x8, i32x8};
 
-use crate::math::{dot3, dot3x8, mul_sub};
+use crate::math::{bc, dot3, dot3x8, ln, mul_sub};
 use crate::ray::{Hit, Hit8, LANES, Ray, Ray8};
 
 /// Eight compact spheres in structure-of-arrays form (Embree's "SoA primitives" block).
@@ -297,18 +297,6 @@ fn passes(x: f32) -> bool {
 #[inline(always)]
 fn maybe_none(disc: f32x8) -> bool {
     disc.to_bitmask() == 0xff
-}
-
-/// Lane `l` of a block field, broadcast to all lanes (one `vbroadcastss` from the block).
-#[inline(always)]
-fn bc(v: &f32x8, l: usize) -> f32x8 {
-    f32x8::splat(v.as_array()[l])
-}
-
-/// Lane `l` of a block field.
-#[inline(always)]
-fn ln(v: &f32x8, l: usize) -> f32 {
-    v.as_array()[l]
 }
 
 // ---------------------------------------------------------------------------------------
@@ -665,16 +653,13 @@ impl Spheres {
     // ---- one ray ------------------------------------------------------------------------
 
     /// Closest hit of `ray` among the spheres, updating `hit` if closer than `hit.t`
-    /// (which acts as the upper bound). Sphere `i` is reported as `id_base + i`.
+    /// (which acts as the upper bound). Sphere `i` is reported as id `i` (spheres come first
+    /// in a [`crate::Geometry`]).
     #[inline]
-    pub fn intersect(&self, ray: &Ray, hit: &mut Hit, id_base: u32) {
+    pub fn intersect(&self, ray: &Ray, hit: &mut Hit) {
         let r = Pre::new(ray);
-        let before = hit.prim;
         intersect_list(&self.compact, &r, hit);
         intersect_list(&self.huge, &r, hit);
-        if hit.prim != before {
-            hit.prim += id_base;
-        }
     }
 
     /// Whether any sphere is hit in `(tmin, tmax)`; stops at the first one found.
@@ -689,13 +674,10 @@ impl Spheres {
     /// Closest hits of eight rays: each sphere is broadcast to all lanes; a sphere is
     /// skipped as soon as no lane passes the pre-test.
     #[inline]
-    pub fn intersect8(&self, rays: &Ray8, hit: &mut Hit8, id_base: u32) {
+    pub fn intersect8(&self, rays: &Ray8, hit: &mut Hit8) {
         let r = Pre8::new(rays);
-        let before = hit.prim;
         intersect8_list(&self.compact, &r, hit);
         intersect8_list(&self.huge, &r, hit);
-        let changed = !before.simd_eq(hit.prim);
-        hit.prim += changed & i32x8::splat(id_base as i32);
     }
 
     /// Adds to `blocked` the lanes that hit a sphere in `(tmin, tmax)`; returns as soon as
@@ -717,14 +699,10 @@ impl Spheres {
 
     /// Closest hit of one ray, testing a block of eight spheres per step.
     #[inline]
-    pub fn intersect_wide(&self, ray: &Ray, hit: &mut Hit, id_base: u32) {
+    pub fn intersect_wide(&self, ray: &Ray, hit: &mut Hit) {
         let r = Pre::new(ray).splat();
-        let before = hit.prim;
         intersect_wide_list(&self.compact, &r, hit);
         intersect_wide_list(&self.huge, &r, hit);
-        if hit.prim != before {
-            hit.prim += id_base;
-        }
     }
 
     /// Whether any sphere is hit in `(tmin, tmax)`, eight spheres per step.
