@@ -451,15 +451,18 @@ fn light_step(
     if !(cos_in > 0.0) {
         return None;
     }
-    if p.depth == 0 {
-        let nee = if s.light == Some(p.light) {
-            0.0
+    // The MIS state is read only by BDPT's weights (light tracing weighs every splat 1).
+    if !cfg.light_only {
+        if p.depth == 0 {
+            let nee = if s.light == Some(p.light) {
+                0.0
+            } else {
+                scene.lights.pdf(p.light, s.x, p.y0)
+            };
+            p.mis = SubpathMis::light_first_hit(m, nee, p.emission_pdf_w, p.cos_y0, cos_in);
         } else {
-            scene.lights.pdf(p.light, s.x, p.y0)
-        };
-        p.mis = SubpathMis::light_first_hit(m, nee, p.emission_pdf_w, p.cos_y0, cos_in);
-    } else {
-        p.mis.hit(m, hit.t * hit.t, cos_in);
+            p.mis.hit(m, hit.t * hit.t, cos_in);
+        }
     }
     p.depth += 1;
     let mat = scene.material_of(hit.prim);
@@ -549,12 +552,14 @@ fn scatter(
     if !(cos_out > 0.0) {
         return None;
     }
-    let rev = if bs.delta {
-        0.0
-    } else {
-        mat.pdf(bs.wi, wo, n, cfg.sampling)
-    };
-    state.scatter(cfg.mis, cos_out, bs.pdf, rev, bs.delta);
+    if !cfg.light_only {
+        let rev = if bs.delta {
+            0.0
+        } else {
+            mat.pdf(bs.wi, wo, n, cfg.sampling)
+        };
+        state.scatter(cfg.mis, cos_out, bs.pdf, rev, bs.delta);
+    }
     *beta *= bs.weight;
     if depth >= cfg.rr_start {
         let q = beta.max_element().min(0.95);
