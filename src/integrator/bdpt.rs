@@ -224,7 +224,10 @@ pub fn render_tile(
         trace_light(scene, tracer, cfg, &coords, seed, &mut out, stop)?
     };
     if !cfg.light_only {
-        // Group the stored light vertices by slot.
+        // Group the stored light vertices by slot. They were stored wave by wave, so a
+        // stable sort keeps each slot's vertices in depth order.
+        let mut vertices = vertices;
+        vertices.sort_by_key(|v| v.slot);
         let mut starts = vec![0u32; slots + 1];
         for v in &vertices {
             starts[v.slot as usize + 1] += 1;
@@ -232,15 +235,8 @@ pub fn render_tile(
         for i in 0..slots {
             starts[i + 1] += starts[i];
         }
-        let mut fill = starts.clone();
-        let mut by_slot = vertices.clone();
-        for v in &vertices {
-            let k = &mut fill[v.slot as usize];
-            by_slot[*k as usize] = *v;
-            *k += 1;
-        }
         trace_camera(
-            scene, tracer, cfg, &coords, seed, &by_slot, &starts, &mut out, stop,
+            scene, tracer, cfg, &coords, seed, &vertices, &starts, &mut out, stop,
         )?;
     }
     Some(out)
@@ -794,10 +790,11 @@ fn camera_step(
                 }
             }
         }
-        // (s, t), s >= 2: join to every usable light vertex.
+        // (s, t), s >= 2: join to every usable light vertex (in depth order, so the
+        // first one too deep ends the loop).
         for y in light_vertices {
             if y.depth + depth + 1 > cfg.max_depth {
-                continue;
+                break;
             }
             let d = y.x - s.x;
             let dist2 = d.length_squared();
