@@ -169,6 +169,46 @@ impl Material {
         }
     }
 
+    /// `f(wo, wi)` together with the densities with which [`Material::sample`] draws `wi`
+    /// from `wo` and `wo` from `wi`, as MIS at a connection needs all three; `None` where `f`
+    /// is zero (and for delta materials). One lobe evaluation serves all three for glossy
+    /// surfaces: the angle between `wi` and the mirror direction of `wo` is the angle
+    /// between `wo` and the mirror direction of `wi`.
+    #[inline]
+    pub fn eval_pdfs(
+        &self,
+        wo: Vec3,
+        wi: Vec3,
+        n: Vec3,
+        sampling: Sampling,
+    ) -> Option<(Vec3, f32, f32)> {
+        let (nf, cos_o) = facing(wo, n);
+        let cos_i = wi.dot(nf);
+        if cos_i <= 0.0 || cos_o <= 0.0 {
+            return None;
+        }
+        let (f, fwd, rev) = match (self, sampling) {
+            (Material::Diffuse { albedo }, Sampling::Importance) => {
+                (*albedo * INV_PI, cos_i * INV_PI, cos_o * INV_PI)
+            }
+            (Material::Diffuse { albedo }, Sampling::Uniform) => (
+                *albedo * INV_PI,
+                UNIFORM_HEMISPHERE_PDF,
+                UNIFORM_HEMISPHERE_PDF,
+            ),
+            (Material::Glossy { albedo, lobe }, _) => {
+                let k = lobe.density(angle_between(wi, reflect(wo, nf)));
+                let p = match sampling {
+                    Sampling::Importance => k,
+                    Sampling::Uniform => UNIFORM_HEMISPHERE_PDF,
+                };
+                (*albedo * (k / cos_i.max(cos_o)), p, p)
+            }
+            _ => return None,
+        };
+        (f != Vec3::ZERO).then_some((f, fwd, rev))
+    }
+
     /// Density per steradian with which [`Material::sample`] draws `wi` (non-delta).
     #[inline]
     pub fn pdf(&self, wo: Vec3, wi: Vec3, n: Vec3, sampling: Sampling) -> f32 {

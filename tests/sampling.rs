@@ -532,3 +532,53 @@ fn glass_chooses_reflection_with_fresnel_probability_and_obeys_snell() {
     println!("glass: chi2 {c2:.1}, z = {z:.2}");
     assert!(z < 4.0, "z = {z}");
 }
+
+/// `eval_pdfs` is `eval` with `pdf` both ways, for every non-delta material and sampling
+/// mode (the glossy reverse density through the lobe's symmetry, to rounding).
+#[test]
+fn eval_pdfs_matches_eval_and_pdf_both_ways() {
+    let n = Vec3::new(0.1, 0.97, -0.2).normalize();
+    let mats = [
+        Material::Diffuse {
+            albedo: Vec3::new(0.2, 0.5, 0.8),
+        },
+        Material::Glossy {
+            albedo: Vec3::splat(0.9),
+            lobe: GaussianLobe::new(5f32.to_radians()),
+        },
+        Material::Glossy {
+            albedo: Vec3::splat(0.9),
+            lobe: GaussianLobe::new(40f32.to_radians()),
+        },
+    ];
+    let mut rng = Rng::seeded(123);
+    let mut some = 0;
+    for m in &mats {
+        for sampling in [Sampling::Importance, Sampling::Uniform] {
+            for _ in 0..20_000 {
+                let wo = neumann::sampling::uniform_sphere([rng.f32(), rng.f32()]);
+                // Half the pairs from the lobe, so glossy f is rarely zero.
+                let wi = match m.sample(wo, n, &mut rng, Sampling::Importance, Transport::Radiance)
+                {
+                    Some(s) if rng.f32() < 0.5 => s.wi,
+                    _ => neumann::sampling::uniform_sphere([rng.f32(), rng.f32()]),
+                };
+                let f = m.eval(wo, wi, n);
+                match m.eval_pdfs(wo, wi, n, sampling) {
+                    None => assert_eq!(f, Vec3::ZERO, "{m:?}: None but f = {f}"),
+                    Some((g, fwd, rev)) => {
+                        some += 1;
+                        assert_eq!(g, f, "{m:?}");
+                        assert_eq!(fwd, m.pdf(wo, wi, n, sampling), "{m:?}");
+                        let r = m.pdf(wi, wo, n, sampling);
+                        assert!(
+                            (rev - r).abs() <= 1e-4 * r + 1e-30,
+                            "{m:?}: rev {rev} vs {r}"
+                        );
+                    }
+                }
+            }
+        }
+    }
+    assert!(some > 40_000, "only {some} pairs with f > 0");
+}

@@ -479,34 +479,31 @@ fn light_step(
         // Strategy (depth + 1, 1): this vertex seen by the camera.
         if p.depth < cfg.max_depth
             && let Some(c) = see(scene, s.x, s.n, s.err)
+            && let Some((f, _, rev)) = mat.eval_pdfs(wi, c.to_eye, s.n, cfg.sampling)
         {
-            let f = mat.eval(wi, c.to_eye, s.n);
-            if f != Vec3::ZERO {
-                let cos_y = c.to_eye.dot(s.n).abs();
-                let w = if cfg.light_only {
-                    1.0
-                } else {
-                    let rev = mat.pdf(c.to_eye, wi, s.n, cfg.sampling);
-                    mis::weight_to_camera(
-                        m,
-                        &p.mis,
-                        camera_pdf_w(area, c.cos_cam),
-                        cos_y,
-                        c.dist2,
-                        rev,
-                    )
-                };
-                let value = p.beta * f * (cos_y / (c.dist2 * area * c.cos_cam.powi(3)) * w);
-                if value.max_element() > 0.0 {
-                    shadow.push(c.ray);
-                    pending.push(Pending {
-                        target: c.pixel,
-                        splat: true,
-                        value,
-                        weight: w,
-                        strategy: strategy_index(p.depth + 1, 1) as u32,
-                    });
-                }
+            let cos_y = c.to_eye.dot(s.n).abs();
+            let w = if cfg.light_only {
+                1.0
+            } else {
+                mis::weight_to_camera(
+                    m,
+                    &p.mis,
+                    camera_pdf_w(area, c.cos_cam),
+                    cos_y,
+                    c.dist2,
+                    rev,
+                )
+            };
+            let value = p.beta * f * (cos_y / (c.dist2 * area * c.cos_cam.powi(3)) * w);
+            if value.max_element() > 0.0 {
+                shadow.push(c.ray);
+                pending.push(Pending {
+                    target: c.pixel,
+                    splat: true,
+                    value,
+                    weight: w,
+                    strategy: strategy_index(p.depth + 1, 1) as u32,
+                });
             }
         }
     }
@@ -757,36 +754,34 @@ fn camera_step(
             let u = [p.rng.f32(), p.rng.f32()];
             if s.light != Some(j)
                 && let Some(ls) = lights.sample_one(j, s.x, u)
+                && let Some((f, pdf_fwd, pdf_rev)) = mat.eval_pdfs(wo, ls.wi, s.n, cfg.sampling)
             {
-                let f = mat.eval(wo, ls.wi, s.n);
-                if f != Vec3::ZERO {
-                    let area_pdf = lights.area_pdf[j];
-                    let cos_light = ls.normal.dot(ls.wi).abs();
-                    let cos_cam = ls.wi.dot(s.n).abs();
-                    let w = mis::weight_nee(
-                        m,
-                        &p.mis,
-                        ls.pdf,
-                        mat.pdf(wo, ls.wi, s.n, cfg.sampling),
-                        mat.pdf(ls.wi, wo, s.n, cfg.sampling),
-                        area_pdf * cos_light / std::f32::consts::TAU,
-                        cos_cam,
-                        cos_light,
-                    );
-                    let value = p.beta * f * ls.emission * (cos_cam * w / ls.pdf);
-                    let err_y = scene.light_point_err(j, ls.point);
-                    if value.max_element() > 0.0
-                        && let Some(r) = shadow_ray(s.x, s.n, s.err, ls.point, err_y)
-                    {
-                        shadow.push(r);
-                        pending.push(Pending {
-                            target: p.slot,
-                            splat: false,
-                            value,
-                            weight: w,
-                            strategy: strategy_index(1, depth + 1) as u32,
-                        });
-                    }
+                let area_pdf = lights.area_pdf[j];
+                let cos_light = ls.normal.dot(ls.wi).abs();
+                let cos_cam = ls.wi.dot(s.n).abs();
+                let w = mis::weight_nee(
+                    m,
+                    &p.mis,
+                    ls.pdf,
+                    pdf_fwd,
+                    pdf_rev,
+                    area_pdf * cos_light / std::f32::consts::TAU,
+                    cos_cam,
+                    cos_light,
+                );
+                let value = p.beta * f * ls.emission * (cos_cam * w / ls.pdf);
+                let err_y = scene.light_point_err(j, ls.point);
+                if value.max_element() > 0.0
+                    && let Some(r) = shadow_ray(s.x, s.n, s.err, ls.point, err_y)
+                {
+                    shadow.push(r);
+                    pending.push(Pending {
+                        target: p.slot,
+                        splat: false,
+                        value,
+                        weight: w,
+                        strategy: strategy_index(1, depth + 1) as u32,
+                    });
                 }
             }
         }
@@ -802,26 +797,18 @@ fn camera_step(
                 continue;
             }
             let dir = d / dist2.sqrt();
-            let f_cam = mat.eval(wo, dir, s.n);
-            if f_cam == Vec3::ZERO {
+            let Some((f_cam, cam_fwd, cam_rev)) = mat.eval_pdfs(wo, dir, s.n, cfg.sampling) else {
                 continue;
-            }
+            };
             let mat_y = scene.material_of(y.prim);
-            let f_light = mat_y.eval(y.wi, -dir, y.n);
-            if f_light == Vec3::ZERO {
+            let Some((f_light, light_fwd, light_rev)) =
+                mat_y.eval_pdfs(y.wi, -dir, y.n, cfg.sampling)
+            else {
                 continue;
-            }
+            };
             let (cos_cam, cos_light) = (dir.dot(s.n).abs(), dir.dot(y.n).abs());
             let w = mis::weight_connect(
-                m,
-                &p.mis,
-                &y.mis,
-                mat.pdf(wo, dir, s.n, cfg.sampling),
-                mat.pdf(dir, wo, s.n, cfg.sampling),
-                mat_y.pdf(y.wi, -dir, y.n, cfg.sampling),
-                mat_y.pdf(-dir, y.wi, y.n, cfg.sampling),
-                cos_cam,
-                cos_light,
+                m, &p.mis, &y.mis, cam_fwd, cam_rev, light_fwd, light_rev, cos_cam, cos_light,
                 dist2,
             );
             let value = p.beta * f_cam * f_light * y.beta * (cos_cam * cos_light / dist2 * w);

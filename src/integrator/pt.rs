@@ -257,22 +257,19 @@ fn step(
         let u = [p.rng.f32(), p.rng.f32()];
         if s.light != Some(j)
             && let Some(ls) = lights.sample_one(j, s.x, u)
+            && let Some((f, pb, _)) = mat.eval_pdfs(wo, ls.wi, s.n, cfg.sampling)
         {
-            let f = mat.eval(wo, ls.wi, s.n);
-            if f != Vec3::ZERO {
-                let pb = mat.pdf(wo, ls.wi, s.n, cfg.sampling);
-                let w = power_heuristic(ls.pdf, pb);
-                let value = p.beta * f * ls.emission * (ls.wi.dot(s.n).abs() * w / ls.pdf);
-                let err_y = scene.light_point_err(j, ls.point);
-                if value.max_element() > 0.0
-                    && let Some(r) = shadow_ray(s.x, s.n, s.err, ls.point, err_y)
-                {
-                    shadow_rays.push(r);
-                    pending.push(Pending {
-                        slot: p.slot,
-                        value,
-                    });
-                }
+            let w = power_heuristic(ls.pdf, pb);
+            let value = p.beta * f * ls.emission * (ls.wi.dot(s.n).abs() * w / ls.pdf);
+            let err_y = scene.light_point_err(j, ls.point);
+            if value.max_element() > 0.0
+                && let Some(r) = shadow_ray(s.x, s.n, s.err, ls.point, err_y)
+            {
+                shadow_rays.push(r);
+                pending.push(Pending {
+                    slot: p.slot,
+                    value,
+                });
             }
         }
     }
