@@ -8,17 +8,13 @@
 use std::time::Duration;
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
-use neumann::bench::{Kernel, Output, RayKind, pass, rays, scene};
+use neumann::bench::{Kernel, Output, RayKind, pass_on_this_thread, rays, scene};
 use neumann::tracer::Backend;
 
 const SPHERES: [usize; 7] = [1, 4, 9, 16, 64, 256, 1024];
 const RAYS: usize = 1 << 14;
 
 fn kernels(c: &mut Criterion) {
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(1)
-        .build()
-        .expect("a one-thread pool");
     for kernel in [Kernel::Closest, Kernel::Any] {
         for kind in [RayKind::Random, RayKind::Coherent] {
             for planes in [0, 6] {
@@ -36,7 +32,7 @@ fn kernels(c: &mut Criterion) {
                         let tracer = backend.tracer(&geo);
                         g.bench_with_input(BenchmarkId::new(backend.name(), n), &n, |b, _| {
                             b.iter(|| {
-                                pool.install(|| pass(tracer.as_ref(), kernel, &batches, &mut out))
+                                pass_on_this_thread(tracer.as_ref(), kernel, &batches, &mut out)
                             })
                         });
                     }

@@ -153,6 +153,28 @@ impl Output {
     }
 }
 
+/// Traces every batch once on the calling thread (no pool hand-off: criterion times this
+/// once per iteration, and a pass over 1 sphere takes only ~100 µs).
+pub fn pass_on_this_thread(
+    tracer: &dyn Tracer,
+    kernel: Kernel,
+    batches: &[RayBatch],
+    out: &mut Output,
+) {
+    match kernel {
+        Kernel::Closest => {
+            for (b, h) in batches.iter().zip(&mut out.hits) {
+                tracer.intersect(b, h);
+            }
+        }
+        Kernel::Any => {
+            for (b, h) in batches.iter().zip(&mut out.blocked) {
+                tracer.occluded(b, h);
+            }
+        }
+    }
+}
+
 /// Traces every batch once (in parallel on the current rayon pool).
 pub fn pass(tracer: &dyn Tracer, kernel: Kernel, batches: &[RayBatch], out: &mut Output) {
     match kernel {
