@@ -128,7 +128,7 @@ fn mutated_scene_files_never_panic_the_loader_or_the_renderer() {
         .map(|p| std::fs::read_to_string(p).unwrap())
         .collect();
     let mut r = Rng::seeded(0x0405_711e);
-    let (mut ok, mut err, mut panics) = (0, 0, Vec::new());
+    let (mut ok, mut err, mut rendered, mut panics) = (0, 0, 0, Vec::new());
     let n = 12_000;
     for case in 0..n {
         let src = mutate(&sources[case % sources.len()], &mut r);
@@ -143,6 +143,7 @@ fn mutated_scene_files_never_panic_the_loader_or_the_renderer() {
                 // A valid scene renders: every method, tiny, one thread (every fourth valid
                 // scene, so mutations of every source get rendered).
                 if ok % 4 == 1 {
+                    rendered += 1;
                     let scene = scene.with_size(4, 3);
                     for method in [Method::Pt, Method::Lt, Method::Bdpt] {
                         let o = Opts {
@@ -167,7 +168,8 @@ fn mutated_scene_files_never_panic_the_loader_or_the_renderer() {
         }
     }
     println!(
-        "{n} mutated scenes: {ok} valid, {err} rejected with a message, {} panics",
+        "{n} mutated scenes: {ok} valid ({rendered} rendered by PT, LT and BDPT), {err} \
+         rejected with a message, {} panics",
         panics.len()
     );
     assert!(panics.is_empty(), "{}", panics.join("\n"));
