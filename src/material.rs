@@ -230,7 +230,7 @@ impl Material {
 
     /// Draws `wi` for `wo`; `None` when the sample carries nothing (below the horizon, or a
     /// lobe sample that gave up).
-    #[inline]
+    #[inline(always)]
     pub fn sample(
         &self,
         wo: Vec3,

@@ -739,7 +739,11 @@ fn max_abs(v: Vec3) -> f32 {
 impl Scene {
     /// The hit of primitive `id` at `t` along `o + t d`: the point moved onto the exact
     /// surface (f64), its normal, and its offset bound.
-    #[inline]
+    ///
+    /// Always inlined, as is [`Material::sample`]: both sit in every integrator's
+    /// per-vertex step, and when LLVM's budget for that step was exceeded (it was once,
+    /// by larger light-sampling code) they became calls and PT on smallpt lost 30 %.
+    #[inline(always)]
     pub fn surface(&self, id: u32, o: Vec3, d: Vec3, t: f32) -> Surface {
         let eps = f32::EPSILON * OFFSET_ULPS;
         let spheres = &self.geometry.spheres;
