@@ -45,8 +45,10 @@ pub fn simd_isa() -> &'static str {
         "SSE4.1"
     } else if cfg!(target_feature = "sse2") {
         "SSE2"
+    } else if cfg!(all(target_arch = "aarch64", target_feature = "neon")) {
+        "NEON (fused multiply-add)"
     } else {
-        "scalar (no x86 SIMD)"
+        "scalar (no SIMD)"
     }
 }
 

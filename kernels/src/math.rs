@@ -1,7 +1,8 @@
 //! Scalar arithmetic that rounds exactly like `wide`'s lane arithmetic on this build.
 //!
-//! `wide::f32x8::mul_add` is fused (one rounding) when the build enables FMA and is a
-//! multiply followed by an add (two roundings) otherwise. The scalar reference kernels use
+//! `wide::f32x8::mul_add` is fused (one rounding) when the build enables FMA on x86, and
+//! always on aarch64 with NEON (`vfmaq_f32`); elsewhere it is a multiply followed by an add
+//! (two roundings). The scalar reference kernels use
 //! these helpers so that, lane for lane, the packet kernels perform the same IEEE operations
 //! in the same order as the scalar ones, on either build. `f32::mul_add` is not used
 //! unconditionally because without hardware FMA it calls a slow software fma.
@@ -9,11 +10,17 @@
 /// `a * b + c`, fused exactly when `wide` fuses it.
 #[inline(always)]
 pub fn mul_add(a: f32, b: f32, c: f32) -> f32 {
-    #[cfg(target_feature = "fma")]
+    #[cfg(any(
+        target_feature = "fma",
+        all(target_arch = "aarch64", target_feature = "neon")
+    ))]
     {
         a.mul_add(b, c)
     }
-    #[cfg(not(target_feature = "fma"))]
+    #[cfg(not(any(
+        target_feature = "fma",
+        all(target_arch = "aarch64", target_feature = "neon")
+    )))]
     {
         a * b + c
     }
@@ -46,16 +53,25 @@ pub fn dot3x8(
 pub const PARALLEL_EPS2: f32 = 1.0 / (1u64 << 42) as f32;
 
 /// Whether a build uses fused multiply-add in the kernels.
-pub const FUSED_MUL_ADD: bool = cfg!(target_feature = "fma");
+pub const FUSED_MUL_ADD: bool = cfg!(any(
+    target_feature = "fma",
+    all(target_arch = "aarch64", target_feature = "neon")
+));
 
 /// `a * b - c`, fused exactly when `wide::f32x8::mul_sub` fuses it.
 #[inline(always)]
 pub fn mul_sub(a: f32, b: f32, c: f32) -> f32 {
-    #[cfg(target_feature = "fma")]
+    #[cfg(any(
+        target_feature = "fma",
+        all(target_arch = "aarch64", target_feature = "neon")
+    ))]
     {
         a.mul_add(b, -c)
     }
-    #[cfg(not(target_feature = "fma"))]
+    #[cfg(not(any(
+        target_feature = "fma",
+        all(target_arch = "aarch64", target_feature = "neon")
+    )))]
     {
         a * b - c
     }
