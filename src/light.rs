@@ -137,14 +137,16 @@ impl Lights {
     /// point never samples the light it sits on) or the sample degenerates.
     pub fn sample_one(&self, j: usize, x: Vec3, u: [f32; 2]) -> Option<LightSample> {
         // f64 throughout (a radius-600 light 600 away and a radius-1e-3 light 100 away both
-        // need it), with as few divisions and square roots as the construction allows: this
-        // runs once per shading point.
+        // need it). This runs once per shading point and its divisions and square roots
+        // form one dependent chain, so the construction keeps that chain short: squared
+        // distances where they do, and the direction taken from the sampled cone angle
+        // rather than by normalising the point's offset.
         let l = &self.list[j];
         let (c, r, inv_r) = (l.centre, l.radius, l.inv_radius);
         let x64 = x.as_dvec3();
         let to_c = c - x64;
-        let dc = to_c.length();
-        let inv_dc = 1.0 / dc;
+        let dc2 = to_c.length_squared();
+        let dc = dc2.sqrt();
         if ((dc - r) * inv_r).abs() < 1e-5 {
             return None; // on the surface
         }
@@ -154,7 +156,9 @@ impl Lights {
         let (point, normal, pdf_w, wi) = if dc > r {
             // Uniform in the cone: 1 - cos θ uniform in [0, 1 - cos θmax] (the same value
             // as `pdf` computes).
-            let omc = one_minus_cos_cone(r, dc);
+            let w = to_c * (1.0 / dc);
+            let (t, b) = w.any_orthonormal_pair();
+            let omc = one_minus_cos_cone(r * r, dc2);
             let one_minus_cos = u0 * omc;
             let cos_t = 1.0 - one_minus_cos;
             let sin2_t = (one_minus_cos * (2.0 - one_minus_cos)).max(0.0);
@@ -164,12 +168,10 @@ impl Lights {
             let cos_a = (sin2_t * dc_r + cos_t * (1.0 - sin2_t * dc_r * dc_r).max(0.0).sqrt())
                 .clamp(-1.0, 1.0);
             let sin_a = (1.0 - cos_a * cos_a).max(0.0).sqrt();
-            let w = to_c * inv_dc;
-            let (t, b) = w.any_orthonormal_pair();
             let n = t * (sin_a * cp) + b * (sin_a * sp) - w * cos_a;
-            let p = c + n * r;
-            let d = p - x64;
-            (p, n, 1.0 / (TAU * omc), d / d.length())
+            // The point lies at angle θ from w, at the same azimuth as n.
+            let wi = w * cos_t + (t * cp + b * sp) * sin2_t.sqrt();
+            (c + n * r, n, 1.0 / (TAU * omc), wi)
         } else {
             // Inside: uniform over the area.
             let z = 1.0 - 2.0 * u0;
@@ -203,12 +205,13 @@ impl Lights {
         let l = &self.list[j];
         let (c, r) = (l.centre, l.radius);
         let x64 = x.as_dvec3();
-        let dc = (c - x64).length();
+        let dc2 = (c - x64).length_squared();
+        let dc = dc2.sqrt();
         if (dc - r).abs() / r < 1e-5 {
             return 0.0;
         }
         let pdf_w = if dc > r {
-            1.0 / (TAU * one_minus_cos_cone(r, dc))
+            1.0 / (TAU * one_minus_cos_cone(r * r, dc2))
         } else {
             let y64 = y.as_dvec3();
             let n = (y64 - c) / r;

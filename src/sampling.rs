@@ -73,11 +73,12 @@ pub fn angle_between(a: Vec3, b: Vec3) -> f32 {
     a.cross(b).length().atan2(a.dot(b))
 }
 
-/// `1 - cos θmax` of the cone a sphere of radius `r` subtends from distance `d > r`,
-/// without cancellation for small spheres: `sin²/(1 + cos)`.
+/// `1 - cos θmax` of the cone a sphere of squared radius `r2` subtends from squared
+/// distance `d2 > r2`, without cancellation for small spheres: `sin²/(1 + cos)`. Squares in,
+/// so that no square root stands before the division.
 #[inline]
-pub fn one_minus_cos_cone(r: f64, d: f64) -> f64 {
-    let sin2 = (r / d) * (r / d);
+pub fn one_minus_cos_cone(r2: f64, d2: f64) -> f64 {
+    let sin2 = r2 / d2;
     let cos = (1.0 - sin2).max(0.0).sqrt();
     sin2 / (1.0 + cos)
 }

@@ -382,7 +382,8 @@ fn sphere_light_sampling_fits_from_outside_and_inside() {
             // From outside, directions must be uniform in the cone the light subtends:
             // u = (1 - cos θ)/(1 - cos θmax) and φ uniform. θ comes from the accurate
             // small-angle formula, since the cone of a tiny light is ~1e-3 rad wide.
-            let omc = neumann::sampling::one_minus_cos_cone(r, dc);
+            let omc =
+                neumann::sampling::one_minus_cos_cone(r * r, (c - x.as_dvec3()).length_squared());
             let (nu, np) = (20usize, 16usize);
             let mut counts = vec![0u64; nu * np];
             let (t, b) = axis.any_orthonormal_pair();
@@ -431,6 +432,16 @@ fn sphere_light_sampling_fits_from_outside_and_inside() {
             let p = lights.pdf(0, x, s.point);
             assert!((s.pdf - p).abs() <= 1e-3 * p, "{} vs {p}", s.pdf);
             assert!(((s.point.as_dvec3() - c).length() - r).abs() < 1e-5 * (1.0 + r));
+            // wi is the direction to that point (from outside it is built from the sampled
+            // cone angle, not from the point), to far less than the cone's width.
+            let to_p = (s.point - x).normalize();
+            let width = if dc > r { (r / dc).asin() } else { 1.0 };
+            let off = angle_between(to_p, s.wi) as f64;
+            assert!(
+                off < 1e-6 + 1e-3 * width,
+                "wi {} off the point by {off}",
+                s.wi
+            );
         }
     }
 }
