@@ -16,6 +16,9 @@ pub struct Camera {
     pub width: u32,
     pub height: u32,
     tan_half: f64,
+    /// Pixels per unit of `right·v / forward·v` (horizontal) and `up·v / forward·v`.
+    px_per_x: f64,
+    px_per_y: f64,
     /// f32 copies for primary rays: eye, and the image-plane vectors scaled so that
     /// `d = f + rx·x + uy·y` for pixel coordinates (x, y).
     f32_eye: Vec3,
@@ -55,6 +58,8 @@ impl Camera {
             width,
             height,
             tan_half,
+            px_per_x: width as f64 / (2.0 * tan_half * aspect),
+            px_per_y: height as f64 / (2.0 * tan_half),
             f32_eye: eye.as_vec3(),
             f32_base: base.as_vec3(),
             f32_dx: dx.as_vec3(),
@@ -90,23 +95,23 @@ impl Camera {
         (origin, d.normalize())
     }
 
-    /// The image position `(x, y)` a direction from the eye projects to, and the cosine
-    /// between it and the view direction; `None` behind the camera or off the image.
-    pub fn project(&self, dir: DVec3) -> Option<(f64, f64, f64)> {
-        let dir = dir.normalize();
-        let cos = dir.dot(self.forward);
-        if cos <= 0.0 {
+    /// The image position `(x, y)` that offset `v` from the eye projects to, and the depth
+    /// `v·forward` (so `cos = depth / |v|`); `None` behind the eye or off the image. One
+    /// division: `v` need not be unit.
+    #[inline]
+    pub fn project(&self, v: DVec3) -> Option<(f64, f64, f64)> {
+        let depth = v.dot(self.forward);
+        if !(depth > 0.0) {
             return None;
         }
-        let aspect = self.width as f64 / self.height as f64;
-        let sx = dir.dot(self.right) / cos;
-        let sy = dir.dot(self.up) / cos;
-        let x = (sx / (self.tan_half * aspect) + 1.0) * 0.5 * self.width as f64;
-        let y = (1.0 - sy / self.tan_half) * 0.5 * self.height as f64;
-        if x < 0.0 || y < 0.0 || x >= self.width as f64 || y >= self.height as f64 {
+        let inv = 1.0 / depth;
+        let (w, h) = (self.width as f64, self.height as f64);
+        let x = v.dot(self.right) * inv * self.px_per_x + 0.5 * w;
+        let y = 0.5 * h - v.dot(self.up) * inv * self.px_per_y;
+        if !(x >= 0.0 && y >= 0.0 && x < w && y < h) {
             return None;
         }
-        Some((x, y, cos))
+        Some((x, y, depth))
     }
 
     /// Area of the image plane at unit distance from the eye.

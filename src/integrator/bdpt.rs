@@ -149,18 +149,20 @@ struct CameraHit {
 fn see(scene: &Scene, x: Vec3, n: Vec3, err: f32) -> Option<CameraHit> {
     let cam = &scene.camera;
     let v = x.as_dvec3() - cam.eye;
-    let (px, py, cos) = cam.project(v)?;
-    let d = v.length();
-    let near_dist = cam.near / cos;
-    if d <= near_dist {
-        return None;
+    let (px, py, depth) = cam.project(v)?;
+    if depth <= cam.near {
+        return None; // in front of the near plane
     }
-    let to_eye = (-v / d).as_vec3();
+    let d2 = v.length_squared();
+    let d = d2.sqrt();
+    let inv_d = 1.0 / d;
+    let to_eye = (-v * inv_d).as_vec3();
     // The ray runs from x toward the eye and stops at the near plane, where camera rays
-    // start: geometry between the near plane and the eye is invisible to the camera.
+    // start (`near / cos` from the eye): geometry between the near plane and the eye is
+    // invisible to the camera.
     let side = if to_eye.dot(n) >= 0.0 { err } else { -err };
     let o = x + n * side;
-    let tmax = (d - near_dist) as f32 - err;
+    let tmax = (d - cam.near * d / depth) as f32 - err;
     if !(tmax > 0.0) {
         return None;
     }
@@ -169,8 +171,8 @@ fn see(scene: &Scene, x: Vec3, n: Vec3, err: f32) -> Option<CameraHit> {
     Some(CameraHit {
         pixel,
         ray: Ray::new(o, to_eye, 0.0, tmax),
-        dist2: (d * d) as f32,
-        cos_cam: cos as f32,
+        dist2: d2 as f32,
+        cos_cam: (depth * inv_d) as f32,
         to_eye,
     })
 }
