@@ -114,6 +114,23 @@ impl Camera {
         Some((x, y, depth))
     }
 
+    /// Whether every primary ray starts outside the sphere at `c` of radius `r` (by a
+    /// relative margin of 1e-3): the closest point of the near-plane rectangle where they
+    /// start (the eye, for `near = 0`) lies outside it.
+    pub fn starts_outside(&self, c: DVec3, r: f64) -> bool {
+        let aspect = self.width as f64 / self.height as f64;
+        let (half_w, half_h) = (
+            self.near * self.tan_half * aspect,
+            self.near * self.tan_half,
+        );
+        let centre = self.start_point();
+        let q = c - centre;
+        let a = q.dot(self.right).clamp(-half_w, half_w);
+        let b = q.dot(self.up).clamp(-half_h, half_h);
+        let closest = centre + self.right * a + self.up * b;
+        (c - closest).length() > r * (1.0 + 1e-3)
+    }
+
     /// Area of the image plane at unit distance from the eye.
     pub fn image_plane_area(&self) -> f64 {
         let aspect = self.width as f64 / self.height as f64;

@@ -37,6 +37,11 @@ pub struct Lights {
     pub pmf: Vec<f32>,
     /// Selection probability per unit area of each light's surface, `pmf / (4π r²)`.
     pub area_pdf: Vec<f32>,
+    /// Whether light subpaths leave each light from its outer face only. Emitters are
+    /// two-sided, but light sent into an opaque sphere stays inside it and cannot reach a
+    /// camera whose rays all start outside; the scene sets this where that holds, which
+    /// doubles the light subpaths that can carry anything. (False by default: both faces.)
+    pub outward_only: Vec<bool>,
     /// Cumulative selection units (of [`SELECT_UNITS`]).
     cdf: Vec<u32>,
     /// Light index of each sphere (`u32::MAX` for spheres that do not emit).
@@ -103,7 +108,22 @@ impl Lights {
             acc += u;
             l.cdf.push(acc);
         }
+        l.outward_only = vec![false; l.list.len()];
         l
+    }
+
+    /// Density with which a light subpath starts at a given point of light `j` in a given
+    /// direction, per unit area and steradian (selection included): `cos` (to the normal
+    /// on the emitting face) over π for a light that emits subpaths from its outer face
+    /// only, over 2π for both faces.
+    #[inline]
+    pub fn emission_pdf(&self, j: usize, cos: f32) -> f32 {
+        let solid = if self.outward_only[j] {
+            std::f32::consts::PI
+        } else {
+            std::f32::consts::TAU
+        };
+        self.area_pdf[j] * cos / solid
     }
 
     pub fn len(&self) -> usize {

@@ -693,7 +693,14 @@ fn build(ctx: &Ctx, def: FileDef) -> Result<Scene, SceneError> {
     for p in &planes {
         geometry.planes.push(p.point.as_vec3(), p.normal.as_vec3());
     }
-    let lights = Lights::new(&spheres);
+    let mut lights = Lights::new(&spheres);
+    for j in 0..lights.len() {
+        // Light inside an opaque light sphere is invisible to a camera outside it (glass
+        // would let it out).
+        let s = &spheres[lights.list[j].sphere];
+        let opaque = !matches!(materials[s.material], Material::Glass { .. });
+        lights.outward_only[j] = opaque && camera.starts_outside(s.centre, s.radius);
+    }
     let inv_radius = spheres.iter().map(|s| (1.0 / s.radius) as f32).collect();
     Ok(Scene {
         inv_radius,
@@ -857,6 +864,42 @@ material = "white"
         assert_eq!(s.planes[0].normal, DVec3::Y, "normals are normalised");
         assert_eq!(s.lights.len(), 1);
         assert_eq!(s.geometry.len(), 2);
+    }
+
+    #[test]
+    fn light_subpaths_leave_opaque_lights_outward_only_when_the_camera_is_outside() {
+        let with = |camera: &str, material: &str| {
+            let src = OK
+                .replace("eye = [0, 1, -5]", camera)
+                .replace(
+                    "[materials.white]",
+                    &format!("[materials.glass]\ntype = \"glass\"\nior = 1.5\n\n[materials.white]"),
+                )
+                .replace(
+                    "radius = 1\nmaterial = \"white\"",
+                    &format!("radius = 1\nmaterial = \"{material}\""),
+                );
+            Scene::parse(&src, "x.toml").unwrap().lights.outward_only[0]
+        };
+        assert!(with("eye = [0, 1, -5]", "white"));
+        // Glass lets light sent inward out again.
+        assert!(!with("eye = [0, 1, -5]", "glass"));
+        // The camera inside the light sees its inner face.
+        assert!(!with("eye = [0, 1, 0.5]", "white"));
+        // The eye is outside, but primary rays start on a near plane inside the sphere.
+        assert!(!with("eye = [0, 1, -5]\nnear = 4.5", "white"));
+        assert!(with("eye = [0, 1, -5]\nnear = 3.9", "white"));
+        // Off the view axis: the light at x = 1.8 reaches the near rectangle (half-width
+        // 5 tan 20° · 4/3 = 2.4 at near = 5) away from its centre.
+        let off_axis = |near: &str| {
+            let src = OK.replace("centre = [0, 1, 0]", "centre = [1.8, 1, 0]").replace(
+                "eye = [0, 1, -5]",
+                &format!("eye = [0, 1, -5]\nnear = {near}"),
+            );
+            Scene::parse(&src, "x.toml").unwrap().lights.outward_only[0]
+        };
+        assert!(!off_axis("5.0"));
+        assert!(off_axis("3.5"));
     }
 
     #[test]

@@ -95,6 +95,9 @@ fn random_setup(r: &mut Rng, k: usize) -> Setup {
             emission: Vec3::splat(3.0),
         },
     ]);
+    let mut lights = lights;
+    // Lights that start subpaths from one face or from both.
+    lights.outward_only[0] = r.f32() < 0.5;
     let forward = (x[1] - x[0]).normalize();
     Setup {
         path: Path { x, n, m },
@@ -141,7 +144,12 @@ fn emission_pdf_w(s: &Setup, toward: usize) -> f32 {
     let k = p.x.len() - 1;
     let l = &s.lights.list[0];
     let area = 1.0 / (4.0 * std::f32::consts::PI * (l.radius * l.radius) as f32);
-    s.lights.pmf[0] * area * cosv(p, k, toward) / std::f32::consts::TAU
+    let solid = if s.lights.outward_only[0] {
+        std::f32::consts::PI
+    } else {
+        std::f32::consts::TAU
+    };
+    s.lights.pmf[0] * area * cosv(p, k, toward) / solid
 }
 
 fn area_pdf(s: &Setup) -> f32 {

@@ -313,11 +313,12 @@ fn trace_light(
         let l = &lights.list[j];
         let ns = uniform_sphere([rng.f32(), rng.f32()]);
         let y0 = (l.centre + ns.as_dvec3() * l.radius).as_vec3();
-        let face = if rng.f32() < 0.5 { ns } else { -ns };
+        let inward = rng.f32() < 0.5 && !lights.outward_only[j];
+        let face = if inward { -ns } else { ns };
         let dir = to_world(cosine_hemisphere([rng.f32(), rng.f32()]), face);
         let cos_y0 = dir.dot(face);
         let area_pdf = lights.area_pdf[j];
-        let emission_pdf_w = area_pdf * cos_y0 / std::f32::consts::TAU;
+        let emission_pdf_w = lights.emission_pdf(j, cos_y0);
         if !(cos_y0 > 0.0 && emission_pdf_w > 0.0) {
             continue;
         }
@@ -722,7 +723,7 @@ fn camera_step(
         } else {
             lights.pdf(j, p.prev_x, s.x)
         };
-        let emission_pdf_w = area_pdf * cos_in / std::f32::consts::TAU;
+        let emission_pdf_w = lights.emission_pdf(j, cos_in);
         let w = mis::weight_emitter_hit(
             m,
             &p.mis,
@@ -758,7 +759,6 @@ fn camera_step(
                 && let Some(ls) = lights.sample_one(j, s.x, u)
                 && let Some((f, pdf_fwd, pdf_rev)) = mat.eval_pdfs(wo, ls.wi, s.n, cfg.sampling)
             {
-                let area_pdf = lights.area_pdf[j];
                 let cos_light = ls.normal.dot(ls.wi).abs();
                 let cos_cam = ls.wi.dot(s.n).abs();
                 let w = mis::weight_nee(
@@ -767,7 +767,7 @@ fn camera_step(
                     ls.pdf,
                     pdf_fwd,
                     pdf_rev,
-                    area_pdf * cos_light / std::f32::consts::TAU,
+                    lights.emission_pdf(j, cos_light),
                     cos_cam,
                     cos_light,
                 );
