@@ -873,7 +873,7 @@ material = "white"
                 .replace("eye = [0, 1, -5]", camera)
                 .replace(
                     "[materials.white]",
-                    &format!("[materials.glass]\ntype = \"glass\"\nior = 1.5\n\n[materials.white]"),
+                    "[materials.glass]\ntype = \"glass\"\nior = 1.5\n\n[materials.white]",
                 )
                 .replace(
                     "radius = 1\nmaterial = \"white\"",
@@ -892,10 +892,12 @@ material = "white"
         // Off the view axis: the light at x = 1.8 reaches the near rectangle (half-width
         // 5 tan 20° · 4/3 = 2.4 at near = 5) away from its centre.
         let off_axis = |near: &str| {
-            let src = OK.replace("centre = [0, 1, 0]", "centre = [1.8, 1, 0]").replace(
-                "eye = [0, 1, -5]",
-                &format!("eye = [0, 1, -5]\nnear = {near}"),
-            );
+            let src = OK
+                .replace("centre = [0, 1, 0]", "centre = [1.8, 1, 0]")
+                .replace(
+                    "eye = [0, 1, -5]",
+                    &format!("eye = [0, 1, -5]\nnear = {near}"),
+                );
             Scene::parse(&src, "x.toml").unwrap().lights.outward_only[0]
         };
         assert!(!off_axis("5.0"));

@@ -1,8 +1,9 @@
 //! Light tracing and bidirectional path tracing.
 //!
 //! Every pixel sample traces one light subpath (from a sphere light: a uniform point on it,
-//! a cosine-distributed direction from either face — emitters are two-sided) and, for BDPT,
-//! one camera subpath, and joins them into every path of 1..=`max_depth` segments:
+//! a cosine-distributed direction from either face — emitters are two-sided — or from the
+//! outer face only where the inner one cannot be seen, [`crate::light::Lights::outward_only`])
+//! and, for BDPT, one camera subpath, and joins them into every path of 1..=`max_depth` segments:
 //!
 //! * (0, t): the camera subpath hits an emitter;
 //! * (1, t): next-event estimation from a camera vertex;
