@@ -9,9 +9,16 @@
 use std::f64::consts::{PI, TAU};
 
 use glam::{DVec3, Vec3};
+use wide::{f32x8, f64x4};
 
 use crate::sampling::one_minus_cos_cone;
 use crate::scene::SphereObj;
+
+/// Lanes `h .. h + 4` of a per-lane value, as `f64x4`.
+#[inline(always)]
+fn lanes4(h: usize, f: impl Fn(usize) -> f64) -> f64x4 {
+    f64x4::new(std::array::from_fn(|i| f(h + i)))
+}
 
 #[derive(Clone, Debug, PartialEq)]
 pub struct SphereLight {
@@ -219,6 +226,106 @@ impl Lights {
         })
     }
 
+    /// [`Lights::sample_one`] for eight shading points at once, bit for bit (the packet
+    /// backend's next-event estimation): lane `l` samples light `js[l]` from `xs[l]` with
+    /// `us[l]`. The cone construction runs in `f64x4` lanes with the same operations in the
+    /// same order; points inside their light take the scalar path.
+    pub fn sample8(
+        &self,
+        js: &[usize; 8],
+        xs: &[Vec3; 8],
+        us: &[[f32; 2]; 8],
+    ) -> [Option<LightSample>; 8] {
+        let u1 = f32x8::new(us.map(|u| u[1]));
+        let (sp8, cp8) = (f32x8::splat(std::f32::consts::TAU) * u1).sin_cos();
+        let (sp8, cp8) = (sp8.to_array(), cp8.to_array());
+        let mut out = [None; 8];
+        for h in [0, 4] {
+            let light = |i: usize| &self.list[js[i]];
+            let (cx, cy, cz) = (
+                lanes4(h, |i| light(i).centre.x),
+                lanes4(h, |i| light(i).centre.y),
+                lanes4(h, |i| light(i).centre.z),
+            );
+            let (r, inv_r) = (
+                lanes4(h, |i| light(i).radius),
+                lanes4(h, |i| light(i).inv_radius),
+            );
+            let (xx, xy, xz) = (
+                lanes4(h, |i| xs[i].x as f64),
+                lanes4(h, |i| xs[i].y as f64),
+                lanes4(h, |i| xs[i].z as f64),
+            );
+            let (one, zero) = (f64x4::ONE, f64x4::ZERO);
+            let max0 = |v: f64x4| v.max(zero);
+            let (tx, ty, tz) = (cx - xx, cy - xy, cz - xz);
+            let dc2 = tx * tx + ty * ty + tz * tz;
+            let dc = dc2.sqrt();
+            let on_surface = ((dc - r) * inv_r).abs().simd_lt(f64x4::splat(1e-5));
+            let outside = dc.simd_gt(r);
+            // The outside branch of `sample_one`.
+            let inv = one / dc;
+            let (wx, wy, wz) = (tx * inv, ty * inv, tz * inv);
+            // DVec3::any_orthonormal_pair.
+            let sign = one.copysign(wz);
+            let a = -one / (sign + wz);
+            let b = wx * wy * a;
+            let (t_x, t_y, t_z) = (one + sign * wx * wx * a, sign * b, -sign * wx);
+            let (b_x, b_y, b_z) = (b, sign + wy * wy * a, -wy);
+            // one_minus_cos_cone(r², dc²).
+            let sin2 = r * r / dc2;
+            let omc = sin2 / (one + max0(one - sin2).sqrt());
+            let one_minus_cos = lanes4(h, |i| us[i][0] as f64) * omc;
+            let cos_t = one - one_minus_cos;
+            let sin2_t = max0(one_minus_cos * (f64x4::splat(2.0) - one_minus_cos));
+            let dc_r = dc * inv_r;
+            let cos_a = sin2_t * dc_r + cos_t * max0(one - sin2_t * dc_r * dc_r).sqrt();
+            let cos_a = cos_a.simd_lt(-one).select(-one, cos_a);
+            let cos_a = cos_a.simd_gt(one).select(one, cos_a);
+            let sin_a = max0(one - cos_a * cos_a).sqrt();
+            let (sp, cp) = (lanes4(h, |i| sp8[i] as f64), lanes4(h, |i| cp8[i] as f64));
+            let (s1, s2) = (sin_a * cp, sin_a * sp);
+            let (nx, ny, nz) = (
+                t_x * s1 + b_x * s2 - wx * cos_a,
+                t_y * s1 + b_y * s2 - wy * cos_a,
+                t_z * s1 + b_z * s2 - wz * cos_a,
+            );
+            let st = sin2_t.sqrt();
+            let wi = [
+                (wx * cos_t + (t_x * cp + b_x * sp) * st).to_array(),
+                (wy * cos_t + (t_y * cp + b_y * sp) * st).to_array(),
+                (wz * cos_t + (t_z * cp + b_z * sp) * st).to_array(),
+            ];
+            let p = [
+                (cx + nx * r).to_array(),
+                (cy + ny * r).to_array(),
+                (cz + nz * r).to_array(),
+            ];
+            let n = [nx.to_array(), ny.to_array(), nz.to_array()];
+            let pdf_w = (one / (f64x4::splat(TAU) * omc)).to_array();
+            let (on_surface, outside) = (on_surface.to_bitmask(), outside.to_bitmask());
+            for i in 0..4 {
+                let k = h + i;
+                out[k] = if on_surface & (1 << i) != 0 {
+                    None
+                } else if outside & (1 << i) == 0 {
+                    self.sample_one(js[k], xs[k], us[k])
+                } else {
+                    let wi = DVec3::new(wi[0][i], wi[1][i], wi[2][i]);
+                    let pdf_w = pdf_w[i];
+                    (wi.is_finite() && pdf_w.is_finite() && pdf_w > 0.0).then(|| LightSample {
+                        point: DVec3::new(p[0][i], p[1][i], p[2][i]).as_vec3(),
+                        normal: DVec3::new(n[0][i], n[1][i], n[2][i]).as_vec3(),
+                        wi: wi.as_vec3(),
+                        pdf: (pdf_w * self.pmf[js[k]] as f64) as f32,
+                        emission: light(k).emission,
+                    })
+                };
+            }
+        }
+        out
+    }
+
     /// Density per steradian (selection included) with which sampling from `x` produces the
     /// point `y` on light `j`: the value [`Lights::sample_one`] reports for it.
     pub fn pdf(&self, j: usize, x: Vec3, y: Vec3) -> f32 {
@@ -258,6 +365,56 @@ mod tests {
             material: 0,
             emission: Vec3::splat(e),
         }
+    }
+
+    #[test]
+    fn eight_lane_sampling_matches_scalar_bit_for_bit() {
+        use crate::rng::Rng;
+        let lights = Lights::new(&[
+            sphere(0.0, 600.0, 1.0),
+            sphere(1e3, 1e-3, 0.5),
+            sphere(-3.0, 1.0, 2.0),
+            sphere(2e3, 30.0, 2.0),
+        ]);
+        let mut rng = Rng::stream(11, 2, 3);
+        let (mut some, mut inside) = (0, 0);
+        for round in 0..50_000 {
+            let js: [usize; 8] = std::array::from_fn(|_| (rng.f32() * 4.0) as usize);
+            let xs: [Vec3; 8] = std::array::from_fn(|l| {
+                let light = &lights.list[js[l]];
+                let dir = crate::sampling::uniform_sphere([rng.f32(), rng.f32()]).as_dvec3();
+                // Far, near, just outside, on, and inside the light's surface.
+                let k = [30.0, 2.0, 1.0 + 1e-4, 1.0, 0.5][(round + l) % 5];
+                (light.centre + dir * light.radius * k).as_vec3()
+            });
+            let us: [[f32; 2]; 8] = std::array::from_fn(|_| [rng.f32(), rng.f32()]);
+            let got = lights.sample8(&js, &xs, &us);
+            for l in 0..8 {
+                let want = lights.sample_one(js[l], xs[l], us[l]);
+                let bits = |s: &LightSample| {
+                    let v = |v: Vec3| v.to_array().map(f32::to_bits);
+                    (
+                        v(s.point),
+                        v(s.normal),
+                        v(s.wi),
+                        s.pdf.to_bits(),
+                        v(s.emission),
+                    )
+                };
+                assert_eq!(
+                    got[l].as_ref().map(bits),
+                    want.as_ref().map(bits),
+                    "round {round} lane {l}"
+                );
+                some += usize::from(want.is_some());
+                let c = lights.list[js[l]].centre;
+                inside += usize::from((xs[l].as_dvec3() - c).length() < lights.list[js[l]].radius);
+            }
+        }
+        assert!(
+            some > 250_000 && inside > 50_000,
+            "{some} samples, {inside} inside"
+        );
     }
 
     /// Over every 24-bit uniform, `choose` picks each light exactly `pmf · 2^24` times, a

@@ -11,6 +11,11 @@ pub trait Tracer: Sync {
     fn intersect(&self, rays: &RayBatch, hits: &mut [Hit]);
     /// `blocked[i]` = whether anything is hit by ray `i` in its `(tmin, tmax)`.
     fn occluded(&self, rays: &RayBatch, blocked: &mut [bool]);
+    /// Whether integrators should also shade in eight SIMD lanes where they can (light
+    /// sampling), bit-identical to shading one at a time: the packet backend's choice.
+    fn shade_in_lanes(&self) -> bool {
+        false
+    }
 }
 
 /// Which tracer to use.
@@ -76,6 +81,10 @@ impl Tracer for ScalarTracer<'_> {
 }
 
 impl Tracer for PacketTracer<'_> {
+    fn shade_in_lanes(&self) -> bool {
+        true
+    }
+
     fn intersect(&self, rays: &RayBatch, hits: &mut [Hit]) {
         check(rays, hits.len());
         let hits = &mut hits[..rays.len()];

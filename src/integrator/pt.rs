@@ -4,6 +4,9 @@
 //!
 //! Paths advance in waves: all live paths of a tile are one batch of rays for the tracer,
 //! all their shadow rays another; paths that end are compacted out, so packets stay full.
+//! The wave's next-event light samples are taken together after its vertices, eight at a
+//! time in SIMD lanes when the tracer asks for it (the packet backend), bit-identical to
+//! one at a time.
 //! Every path owns its random stream, so a path's result does not depend on which other
 //! paths share its wave — and the image does not depend on the backend or thread count.
 
@@ -13,6 +16,7 @@ use glam::Vec3;
 use neumann_kernels::{Hit, RayBatch};
 
 use super::{RayCounts, Tile, TileSamples, occlude_wave, retain_flagged, shadow_ray, spawn};
+use crate::light::LightSample;
 use crate::material::{Sampling, Transport};
 use crate::rng::Rng;
 use crate::sampling::power_heuristic;
@@ -68,6 +72,21 @@ const NO_LIGHT: u32 = u32::MAX;
 #[inline]
 fn light_id(l: Option<usize>) -> u32 {
     l.map_or(NO_LIGHT, |j| j as u32)
+}
+
+/// A next-event estimate waiting for its light sample: the shading point, and the path
+/// state it needs (the throughput before the vertex scatters).
+#[derive(Clone, Copy, Debug)]
+struct NextEvent {
+    slot: u32,
+    x: Vec3,
+    n: Vec3,
+    err: f32,
+    wo: Vec3,
+    beta: Vec3,
+    prim: u32,
+    light: u32,
+    u: [f32; 2],
 }
 
 /// A pending next-event contribution, added if its shadow ray is unblocked.
@@ -157,7 +176,9 @@ fn trace(
     let mut next_rays = RayBatch::with_capacity(paths.len());
     let mut shadow_rays = RayBatch::new();
     let mut pending: Vec<Pending> = Vec::new();
+    let mut events: Vec<NextEvent> = Vec::new();
     let mut blocked: Vec<bool> = Vec::new();
+    let lanes = tracer.shade_in_lanes();
     let mut first_wave = true;
     while !paths.is_empty() {
         if stop.load(Ordering::Relaxed) {
@@ -177,23 +198,15 @@ fn trace(
         // Paths are updated in place and compacted after the wave (moving them one by one
         // while their fields are being written stalls on store forwarding).
         for (i, p) in paths.iter_mut().enumerate() {
-            let next = step(
-                scene,
-                cfg,
-                p,
-                &rays,
-                hits[i],
-                i,
-                values,
-                &mut shadow_rays,
-                &mut pending,
-            );
+            let next = step(scene, cfg, p, &rays, hits[i], i, values, &mut events);
             alive.push(next.is_some());
             if let Some(r) = next {
                 next_rays.push(r);
             }
         }
         retain_flagged(&mut paths, &alive);
+        next_events(scene, cfg, &events, lanes, &mut shadow_rays, &mut pending);
+        events.clear();
         if !shadow_rays.is_empty() {
             occlude_wave(tracer, &shadow_rays, &mut blocked, counts);
             for (q, &b) in pending.iter().zip(&blocked) {
@@ -219,8 +232,7 @@ fn step(
     hit: Hit,
     i: usize,
     values: &mut [Vec3],
-    shadow_rays: &mut RayBatch,
-    pending: &mut Vec<Pending>,
+    events: &mut Vec<NextEvent>,
 ) -> Option<neumann_kernels::Ray> {
     let lights = &scene.lights;
     let ray = rays.get(i);
@@ -251,26 +263,23 @@ fn step(
         return None;
     }
     let mat = scene.material_of(hit.prim);
-    // Next-event estimation.
+    // Next-event estimation: the light and its sample are drawn here, the sample is
+    // taken for the whole wave by `next_events`.
     if cfg.nee && !mat.is_delta() && !lights.is_empty() {
         let j = lights.choose(p.rng.f32());
         let u = [p.rng.f32(), p.rng.f32()];
-        if s.light != Some(j)
-            && let Some(ls) = lights.sample_one(j, s.x, u)
-            && let Some((f, pb, _)) = mat.eval_pdfs(wo, ls.wi, s.n, cfg.sampling)
-        {
-            let w = power_heuristic(ls.pdf, pb);
-            let value = p.beta * f * ls.emission * (ls.wi.dot(s.n).abs() * w / ls.pdf);
-            let err_y = scene.light_point_err(j, ls.point);
-            if value.max_element() > 0.0
-                && let Some(r) = shadow_ray(s.x, s.n, s.err, ls.point, err_y)
-            {
-                shadow_rays.push(r);
-                pending.push(Pending {
-                    slot: p.slot,
-                    value,
-                });
-            }
+        if s.light != Some(j) {
+            events.push(NextEvent {
+                slot: p.slot,
+                x: s.x,
+                n: s.n,
+                err: s.err,
+                wo,
+                beta: p.beta,
+                prim: hit.prim,
+                light: j as u32,
+                u,
+            });
         }
     }
     // Continue the path.
@@ -292,4 +301,58 @@ fn step(
     p.prev_x = s.x;
     p.prev_light = light_id(s.light);
     Some(spawn(s.x, s.n, s.err, bs.wi))
+}
+
+/// Samples the lights of a wave's next-event estimates (eight at a time in SIMD lanes if
+/// `lanes`, bit-identical to one at a time) and queues the non-zero contributions for
+/// their shadow rays, in order.
+fn next_events(
+    scene: &Scene,
+    cfg: &PtConfig,
+    events: &[NextEvent],
+    lanes: bool,
+    shadow_rays: &mut RayBatch,
+    pending: &mut Vec<Pending>,
+) {
+    let lights = &scene.lights;
+    let mut finish = |e: &NextEvent, ls: LightSample| {
+        let mat = scene.material_of(e.prim);
+        let Some((f, pb, _)) = mat.eval_pdfs(e.wo, ls.wi, e.n, cfg.sampling) else {
+            return;
+        };
+        let w = power_heuristic(ls.pdf, pb);
+        let value = e.beta * f * ls.emission * (ls.wi.dot(e.n).abs() * w / ls.pdf);
+        let err_y = scene.light_point_err(e.light as usize, ls.point);
+        if value.max_element() > 0.0
+            && let Some(r) = shadow_ray(e.x, e.n, e.err, ls.point, err_y)
+        {
+            shadow_rays.push(r);
+            pending.push(Pending {
+                slot: e.slot,
+                value,
+            });
+        }
+    };
+    if lanes {
+        for chunk in events.chunks(8) {
+            // Lanes past the last event repeat it; their samples are dropped.
+            let e = |l: usize| &chunk[l.min(chunk.len() - 1)];
+            let samples = lights.sample8(
+                &std::array::from_fn(|l| e(l).light as usize),
+                &std::array::from_fn(|l| e(l).x),
+                &std::array::from_fn(|l| e(l).u),
+            );
+            for (e, ls) in chunk.iter().zip(samples) {
+                if let Some(ls) = ls {
+                    finish(e, ls);
+                }
+            }
+        }
+    } else {
+        for e in events {
+            if let Some(ls) = lights.sample_one(e.light as usize, e.x, e.u) {
+                finish(e, ls);
+            }
+        }
+    }
 }
