@@ -81,7 +81,7 @@ fn random_setup(r: &mut Rng, k: usize) -> Setup {
     x.push((c + ln.as_dvec3() * radius).as_vec3());
     n.push(ln);
     m.push(None);
-    let lights = Lights::new(&[
+    let mut lights = Lights::new(&[
         SphereObj {
             centre: c,
             radius,
@@ -95,7 +95,6 @@ fn random_setup(r: &mut Rng, k: usize) -> Setup {
             emission: Vec3::splat(3.0),
         },
     ]);
-    let mut lights = lights;
     // Lights that start subpaths from one face or from both.
     lights.outward_only[0] = r.f32() < 0.5;
     let forward = (x[1] - x[0]).normalize();
