@@ -174,7 +174,7 @@ impl Material {
     /// is zero (and for delta materials). One lobe evaluation serves all three for glossy
     /// surfaces: the angle between `wi` and the mirror direction of `wo` is the angle
     /// between `wo` and the mirror direction of `wi`.
-    #[inline]
+    #[inline(always)]
     pub fn eval_pdfs(
         &self,
         wo: Vec3,
