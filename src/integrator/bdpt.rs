@@ -22,6 +22,7 @@
 //! subpaths, in waves; all shadow rays of a wave (next-event, connections, camera splats) are
 //! one batch for the tracer, so they travel in full packets.
 
+use std::cell::RefCell;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use glam::Vec3;
@@ -127,6 +128,47 @@ struct Pending {
     strategy: u32,
 }
 
+/// The buffers of one tile's waves, kept by each worker thread from tile to tile: allocating
+/// them afresh cost every tile page faults and reallocation copies (about a tenth of BDPT's
+/// time), like pbrt's per-thread scratch buffers.
+#[derive(Default)]
+struct Scratch {
+    coords: Vec<(u64, u64, u32, u32)>,
+    /// Light vertices as stored (wave by wave), then grouped by slot.
+    stored: Vec<LightVertex>,
+    vertices: Vec<LightVertex>,
+    starts: Vec<u32>,
+    cursor: Vec<u32>,
+    light_paths: Vec<LightPath>,
+    camera_paths: Vec<CameraPath>,
+    wave: Wave,
+}
+
+/// One wave's rays, hits and shadow rays.
+#[derive(Default)]
+struct Wave {
+    rays: RayBatch,
+    next_rays: RayBatch,
+    hits: Vec<Hit>,
+    alive: Vec<bool>,
+    shadow: RayBatch,
+    pending: Vec<Pending>,
+    blocked: Vec<bool>,
+}
+
+impl Wave {
+    fn clear(&mut self) {
+        self.rays.clear();
+        self.next_rays.clear();
+        self.shadow.clear();
+        self.pending.clear();
+    }
+}
+
+thread_local! {
+    static SCRATCH: RefCell<Scratch> = RefCell::new(Scratch::default());
+}
+
 /// The image-normalised camera density per steradian of a ray at `cos` to the view axis:
 /// `1 / (A cos³θ)`, `A` the image-plane area at unit distance.
 #[inline]
@@ -199,6 +241,33 @@ pub fn render_tile(
     seed: u64,
     stop: &AtomicBool,
 ) -> Option<TileSamples> {
+    SCRATCH.with(|sc| {
+        render_tile_in(
+            scene,
+            tracer,
+            cfg,
+            tile,
+            first,
+            n,
+            seed,
+            stop,
+            &mut sc.borrow_mut(),
+        )
+    })
+}
+
+#[allow(clippy::too_many_arguments)]
+fn render_tile_in(
+    scene: &Scene,
+    tracer: &dyn Tracer,
+    cfg: &BdptConfig,
+    tile: Tile,
+    first: u32,
+    n: u32,
+    seed: u64,
+    stop: &AtomicBool,
+    sc: &mut Scratch,
+) -> Option<TileSamples> {
     let width = scene.camera.width;
     let slots = (tile.w * tile.h * n) as usize;
     let mut out = TileSamples {
@@ -212,7 +281,18 @@ pub fn render_tile(
     if scene.lights.is_empty() && cfg.light_only {
         return Some(out);
     }
-    let mut coords = Vec::with_capacity(slots);
+    let Scratch {
+        coords,
+        stored,
+        vertices,
+        starts,
+        cursor,
+        light_paths,
+        camera_paths,
+        wave,
+    } = sc;
+    coords.clear();
+    stored.clear();
     for py in 0..tile.h {
         for px in 0..tile.w {
             let (x, y) = (tile.x0 + px, tile.y0 + py);
@@ -221,25 +301,52 @@ pub fn render_tile(
             }
         }
     }
-    let vertices = if scene.lights.is_empty() {
-        Vec::new()
-    } else {
-        trace_light(scene, tracer, cfg, &coords, seed, &mut out, stop)?
-    };
+    if !scene.lights.is_empty() {
+        trace_light(
+            scene,
+            tracer,
+            cfg,
+            coords,
+            seed,
+            &mut out,
+            stop,
+            stored,
+            light_paths,
+            wave,
+        )?;
+    }
     if !cfg.light_only {
-        // Group the stored light vertices by slot. They were stored wave by wave, so a
-        // stable sort keeps each slot's vertices in depth order.
-        let mut vertices = vertices;
-        vertices.sort_by_key(|v| v.slot);
-        let mut starts = vec![0u32; slots + 1];
-        for v in &vertices {
+        // Group the stored light vertices by slot (a counting sort). They were stored wave
+        // by wave, so each slot's vertices stay in depth order.
+        starts.clear();
+        starts.resize(slots + 1, 0);
+        for v in stored.iter() {
             starts[v.slot as usize + 1] += 1;
         }
         for i in 0..slots {
             starts[i + 1] += starts[i];
         }
+        vertices.clear();
+        vertices.extend_from_slice(stored);
+        cursor.clear();
+        cursor.extend_from_slice(&starts[..slots]);
+        for v in stored.iter() {
+            let k = &mut cursor[v.slot as usize];
+            vertices[*k as usize] = *v;
+            *k += 1;
+        }
         trace_camera(
-            scene, tracer, cfg, &coords, seed, &vertices, &starts, &mut out, stop,
+            scene,
+            tracer,
+            cfg,
+            coords,
+            seed,
+            vertices,
+            starts,
+            &mut out,
+            stop,
+            camera_paths,
+            wave,
         )?;
     }
     Some(out)
@@ -297,16 +404,25 @@ fn trace_light(
     seed: u64,
     out: &mut TileSamples,
     stop: &AtomicBool,
-) -> Option<Vec<LightVertex>> {
+    vertices: &mut Vec<LightVertex>,
+    paths: &mut Vec<LightPath>,
+    wave: &mut Wave,
+) -> Option<()> {
     let lights = &scene.lights;
     let m = cfg.mis;
     let area = scene.camera.image_plane_area() as f32;
     let weighted = !cfg.light_only;
-    let mut vertices = Vec::new();
-    let mut paths = Vec::with_capacity(coords.len());
-    let mut rays = RayBatch::with_capacity(coords.len());
-    let mut shadow = RayBatch::new();
-    let mut pending: Vec<Pending> = Vec::new();
+    paths.clear();
+    wave.clear();
+    let Wave {
+        rays,
+        next_rays,
+        hits,
+        alive,
+        shadow,
+        pending,
+        blocked,
+    } = wave;
     // Emission.
     for (slot, &(pixel, sample, _, _)) in coords.iter().enumerate() {
         let mut rng = Rng::stream(seed ^ LIGHT_STREAM, pixel, sample);
@@ -369,60 +485,33 @@ fn trace_light(
         });
     }
     out.rays.light += rays.len() as u64;
-    let mut hits: Vec<Hit> = Vec::new();
-    let mut alive: Vec<bool> = Vec::new();
-    let mut next_rays = RayBatch::with_capacity(paths.len());
-    let mut blocked = Vec::new();
-    resolve(
-        tracer,
-        &shadow,
-        &pending,
-        &mut blocked,
-        out,
-        cfg.record_strategies,
-    );
+    resolve(tracer, shadow, pending, blocked, out, cfg.record_strategies);
     while !paths.is_empty() {
         if stop.load(Ordering::Relaxed) {
             return None;
         }
         hits.clear();
         hits.resize(rays.len(), Hit::none(0.0));
-        tracer.intersect(&rays, &mut hits);
+        tracer.intersect(rays, hits);
         shadow.clear();
         pending.clear();
         alive.clear();
         next_rays.clear();
         for (i, p) in paths.iter_mut().enumerate() {
             let next = light_step(
-                scene,
-                cfg,
-                area,
-                p,
-                &rays,
-                hits[i],
-                i,
-                &mut vertices,
-                &mut shadow,
-                &mut pending,
+                scene, cfg, area, p, rays, hits[i], i, vertices, shadow, pending,
             );
             alive.push(next.is_some());
             if let Some(r) = next {
                 next_rays.push(r);
             }
         }
-        retain_flagged(&mut paths, &alive);
-        resolve(
-            tracer,
-            &shadow,
-            &pending,
-            &mut blocked,
-            out,
-            cfg.record_strategies,
-        );
-        std::mem::swap(&mut rays, &mut next_rays);
+        retain_flagged(paths, alive);
+        resolve(tracer, shadow, pending, blocked, out, cfg.record_strategies);
+        std::mem::swap(rays, next_rays);
         out.rays.light += rays.len() as u64;
     }
-    Some(vertices)
+    Some(())
 }
 
 /// One vertex of a light subpath: store it, splat it to the camera, scatter.
@@ -583,13 +672,24 @@ fn trace_camera(
     starts: &[u32],
     out: &mut TileSamples,
     stop: &AtomicBool,
+    paths: &mut Vec<CameraPath>,
+    wave: &mut Wave,
 ) -> Option<()> {
     let cam = &scene.camera;
     let area = cam.image_plane_area() as f32;
     let forward = cam.forward.as_vec3();
     let near = cam.near as f32;
-    let mut paths = Vec::with_capacity(coords.len());
-    let mut rays = RayBatch::with_capacity(coords.len());
+    paths.clear();
+    wave.clear();
+    let Wave {
+        rays,
+        next_rays,
+        hits,
+        alive,
+        shadow,
+        pending,
+        blocked,
+    } = wave;
     for (slot, &(pixel, sample, x, y)) in coords.iter().enumerate() {
         let mut rng = Rng::stream(seed, pixel, sample);
         let (o, d) = cam.ray(x as f32 + rng.f32(), y as f32 + rng.f32());
@@ -607,12 +707,6 @@ fn trace_camera(
         });
     }
     out.rays.camera += rays.len() as u64;
-    let mut hits: Vec<Hit> = Vec::new();
-    let mut alive: Vec<bool> = Vec::new();
-    let mut next_rays = RayBatch::with_capacity(paths.len());
-    let mut shadow = RayBatch::new();
-    let mut pending: Vec<Pending> = Vec::new();
-    let mut blocked = Vec::new();
     let mut first_wave = true;
     while !paths.is_empty() {
         if stop.load(Ordering::Relaxed) {
@@ -624,7 +718,7 @@ fn trace_camera(
         first_wave = false;
         hits.clear();
         hits.resize(rays.len(), Hit::none(0.0));
-        tracer.intersect(&rays, &mut hits);
+        tracer.intersect(rays, hits);
         shadow.clear();
         pending.clear();
         alive.clear();
@@ -636,30 +730,23 @@ fn trace_camera(
                 scene,
                 cfg,
                 p,
-                &rays,
+                rays,
                 hits[i],
                 i,
                 lv,
                 &mut out.values,
                 &mut out.records,
-                &mut shadow,
-                &mut pending,
+                shadow,
+                pending,
             );
             alive.push(next.is_some());
             if let Some(r) = next {
                 next_rays.push(r);
             }
         }
-        retain_flagged(&mut paths, &alive);
-        resolve(
-            tracer,
-            &shadow,
-            &pending,
-            &mut blocked,
-            out,
-            cfg.record_strategies,
-        );
-        std::mem::swap(&mut rays, &mut next_rays);
+        retain_flagged(paths, alive);
+        resolve(tracer, shadow, pending, blocked, out, cfg.record_strategies);
+        std::mem::swap(rays, next_rays);
     }
     Some(())
 }
