@@ -10,6 +10,7 @@
 //! Every path owns its random stream, so a path's result does not depend on which other
 //! paths share its wave — and the image does not depend on the backend or thread count.
 
+use std::cell::RefCell;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use glam::Vec3;
@@ -109,11 +110,58 @@ pub fn render_tile(
     seed: u64,
     stop: &AtomicBool,
 ) -> Option<TileSamples> {
+    SCRATCH.with(|sc| {
+        render_tile_in(
+            scene,
+            tracer,
+            cfg,
+            tile,
+            first,
+            n,
+            seed,
+            stop,
+            &mut sc.borrow_mut(),
+        )
+    })
+}
+
+/// The buffers of one tile's waves, kept by each worker thread from tile to tile (fresh
+/// ones cost page faults and reallocation copies on every tile).
+#[derive(Default)]
+struct Scratch {
+    paths: Vec<Path>,
+    rays: RayBatch,
+    next_rays: RayBatch,
+    hits: Vec<Hit>,
+    alive: Vec<bool>,
+    shadow_rays: RayBatch,
+    pending: Vec<Pending>,
+    events: Vec<NextEvent>,
+    blocked: Vec<bool>,
+}
+
+thread_local! {
+    static SCRATCH: RefCell<Scratch> = RefCell::new(Scratch::default());
+}
+
+#[allow(clippy::too_many_arguments)]
+fn render_tile_in(
+    scene: &Scene,
+    tracer: &dyn Tracer,
+    cfg: &PtConfig,
+    tile: Tile,
+    first: u32,
+    n: u32,
+    seed: u64,
+    stop: &AtomicBool,
+    sc: &mut Scratch,
+) -> Option<TileSamples> {
     let width = scene.camera.width;
     let count = (tile.w * tile.h * n) as usize;
     let mut values = vec![Vec3::ZERO; count];
-    let mut paths = Vec::with_capacity(count);
-    let mut rays = RayBatch::with_capacity(count);
+    sc.paths.clear();
+    sc.rays.clear();
+    let (paths, rays) = (&mut sc.paths, &mut sc.rays);
     for py in 0..tile.h {
         for px in 0..tile.w {
             let (x, y) = (tile.x0 + px, tile.y0 + py);
@@ -140,16 +188,7 @@ pub fn render_tile(
         camera: rays.len() as u64,
         ..Default::default()
     };
-    trace(
-        scene,
-        tracer,
-        cfg,
-        paths,
-        rays,
-        &mut values,
-        &mut counts,
-        stop,
-    )?;
+    trace(scene, tracer, cfg, sc, &mut values, &mut counts, stop)?;
     Some(TileSamples {
         tile,
         first,
@@ -165,19 +204,23 @@ fn trace(
     scene: &Scene,
     tracer: &dyn Tracer,
     cfg: &PtConfig,
-    mut paths: Vec<Path>,
-    mut rays: RayBatch,
+    sc: &mut Scratch,
     values: &mut [Vec3],
     counts: &mut RayCounts,
     stop: &AtomicBool,
 ) -> Option<()> {
-    let mut hits: Vec<Hit> = Vec::new();
-    let mut alive: Vec<bool> = Vec::with_capacity(paths.len());
-    let mut next_rays = RayBatch::with_capacity(paths.len());
-    let mut shadow_rays = RayBatch::new();
-    let mut pending: Vec<Pending> = Vec::new();
-    let mut events: Vec<NextEvent> = Vec::new();
-    let mut blocked: Vec<bool> = Vec::new();
+    let Scratch {
+        paths,
+        rays,
+        next_rays,
+        hits,
+        alive,
+        shadow_rays,
+        pending,
+        events,
+        blocked,
+    } = sc;
+    events.clear();
     let lanes = tracer.shade_in_lanes();
     let mut first_wave = true;
     while !paths.is_empty() {
@@ -190,7 +233,7 @@ fn trace(
         first_wave = false;
         hits.clear();
         hits.resize(rays.len(), Hit::none(0.0));
-        tracer.intersect(&rays, &mut hits);
+        tracer.intersect(rays, hits);
         alive.clear();
         next_rays.clear();
         shadow_rays.clear();
@@ -198,24 +241,24 @@ fn trace(
         // Paths are updated in place and compacted after the wave (moving them one by one
         // while their fields are being written stalls on store forwarding).
         for (i, p) in paths.iter_mut().enumerate() {
-            let next = step(scene, cfg, p, &rays, hits[i], i, values, &mut events);
+            let next = step(scene, cfg, p, rays, hits[i], i, values, events);
             alive.push(next.is_some());
             if let Some(r) = next {
                 next_rays.push(r);
             }
         }
-        retain_flagged(&mut paths, &alive);
-        next_events(scene, cfg, &events, lanes, &mut shadow_rays, &mut pending);
+        retain_flagged(paths, alive);
+        next_events(scene, cfg, events, lanes, shadow_rays, pending);
         events.clear();
         if !shadow_rays.is_empty() {
-            occlude_wave(tracer, &shadow_rays, &mut blocked, counts);
-            for (q, &b) in pending.iter().zip(&blocked) {
+            occlude_wave(tracer, shadow_rays, blocked, counts);
+            for (q, &b) in pending.iter().zip(blocked.iter()) {
                 if !b {
                     values[q.slot as usize] += q.value;
                 }
             }
         }
-        std::mem::swap(&mut rays, &mut next_rays);
+        std::mem::swap(rays, next_rays);
     }
     Some(())
 }
