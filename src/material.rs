@@ -126,6 +126,9 @@ pub struct BsdfSample {
     pub weight: Vec3,
     /// Density per steradian (meaningless for delta samples).
     pub pdf: f32,
+    /// Density with which sampling from `wi` would draw `wo` (the reverse direction, which
+    /// BDPT's MIS quantities need); meaningless for delta samples.
+    pub rev_pdf: f32,
     pub delta: bool,
 }
 
@@ -241,7 +244,7 @@ impl Material {
     ) -> Option<BsdfSample> {
         match self {
             Material::Diffuse { albedo } => {
-                let (nf, _) = facing(wo, n);
+                let (nf, cos_o) = facing(wo, n);
                 let u = [rng.f32(), rng.f32()];
                 match sampling {
                     Sampling::Importance => {
@@ -253,6 +256,7 @@ impl Material {
                             wi: to_world(l, nf),
                             weight: *albedo,
                             pdf: l.z * INV_PI,
+                            rev_pdf: cos_o * INV_PI,
                             delta: false,
                         })
                     }
@@ -262,6 +266,7 @@ impl Material {
                             wi: to_world(l, nf),
                             weight: *albedo * (2.0 * l.z),
                             pdf: UNIFORM_HEMISPHERE_PDF,
+                            rev_pdf: UNIFORM_HEMISPHERE_PDF,
                             delta: false,
                         })
                     }
@@ -277,10 +282,14 @@ impl Material {
                         if cos_i <= 0.0 || cos_o <= 0.0 {
                             return None;
                         }
+                        // The lobe is symmetric: wo is at the same angle from the mirror
+                        // direction of wi, so the reverse density is the forward one.
+                        let pdf = lobe.density(angle_between(wi, r));
                         Some(BsdfSample {
                             wi,
                             weight: *albedo * (cos_i / cos_i.max(cos_o)),
-                            pdf: lobe.density(angle_between(wi, r)),
+                            pdf,
+                            rev_pdf: pdf,
                             delta: false,
                         })
                     }
@@ -292,6 +301,7 @@ impl Material {
                             wi,
                             weight: f * (wi.dot(nf).max(0.0) / UNIFORM_HEMISPHERE_PDF),
                             pdf: UNIFORM_HEMISPHERE_PDF,
+                            rev_pdf: UNIFORM_HEMISPHERE_PDF,
                             delta: false,
                         })
                     }
@@ -303,6 +313,7 @@ impl Material {
                     wi: reflect(wo, nf),
                     weight: *reflectance,
                     pdf: 0.0,
+                    rev_pdf: 0.0,
                     delta: true,
                 })
             }
@@ -322,6 +333,7 @@ impl Material {
                     wi: reflect(w, nf),
                     weight: *tint,
                     pdf: 0.0,
+                    rev_pdf: 0.0,
                     delta: true,
                 };
                 if sin2_t >= 1.0 {
@@ -340,6 +352,7 @@ impl Material {
                     wi,
                     weight: *tint * scale,
                     pdf: 0.0,
+                    rev_pdf: 0.0,
                     delta: true,
                 })
             }

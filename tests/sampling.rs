@@ -593,3 +593,47 @@ fn eval_pdfs_matches_eval_and_pdf_both_ways() {
     }
     assert!(some > 40_000, "only {some} pairs with f > 0");
 }
+
+/// A sample's own reverse density (which BDPT's MIS quantities take instead of evaluating
+/// the BSDF again) is the density of sampling `wo` from `wi`, and its forward density is
+/// that of `wi` from `wo`.
+#[test]
+fn sample_pdfs_match_pdf_both_ways() {
+    let n = Vec3::new(0.1, 0.97, -0.2).normalize();
+    let mats = [
+        Material::Diffuse {
+            albedo: Vec3::new(0.2, 0.5, 0.8),
+        },
+        Material::Glossy {
+            albedo: Vec3::splat(0.9),
+            lobe: GaussianLobe::new(5f32.to_radians()),
+        },
+        Material::Glossy {
+            albedo: Vec3::splat(0.9),
+            lobe: GaussianLobe::new(40f32.to_radians()),
+        },
+    ];
+    let mut rng = Rng::seeded(321);
+    let mut checked = 0;
+    for m in &mats {
+        for sampling in [Sampling::Importance, Sampling::Uniform] {
+            for _ in 0..20_000 {
+                let wo = neumann::sampling::uniform_sphere([rng.f32(), rng.f32()]);
+                let Some(s) = m.sample(wo, n, &mut rng, sampling, Transport::Radiance) else {
+                    continue;
+                };
+                checked += 1;
+                for (got, want, what) in [
+                    (s.pdf, m.pdf(wo, s.wi, n, sampling), "pdf"),
+                    (s.rev_pdf, m.pdf(s.wi, wo, n, sampling), "rev_pdf"),
+                ] {
+                    assert!(
+                        (got - want).abs() <= 1e-4 * want + 1e-30,
+                        "{m:?} {sampling:?}: {what} {got} vs {want}"
+                    );
+                }
+            }
+        }
+    }
+    assert!(checked > 100_000, "only {checked} samples");
+}

@@ -639,12 +639,7 @@ fn scatter(
         return None;
     }
     if !cfg.light_only {
-        let rev = if bs.delta {
-            0.0
-        } else {
-            mat.pdf(bs.wi, wo, n, cfg.sampling)
-        };
-        state.scatter(cfg.mis, cos_out, bs.pdf, rev, bs.delta);
+        state.scatter(cfg.mis, cos_out, bs.pdf, bs.rev_pdf, bs.delta);
     }
     *beta *= bs.weight;
     if depth >= cfg.rr_start {
