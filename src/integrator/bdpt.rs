@@ -33,6 +33,7 @@ use super::{
     Splat, StrategyRecord, Tile, TileSamples, occlude_wave, retain_flagged, shadow_ray, spawn,
     strategy_index,
 };
+use crate::light::LightSample;
 use crate::material::{Material, Sampling, Transport};
 use crate::rng::Rng;
 use crate::sampling::{cosine_hemisphere, to_world, uniform_sphere};
@@ -154,6 +155,26 @@ struct Wave {
     shadow: RayBatch,
     pending: Vec<Pending>,
     blocked: Vec<bool>,
+    /// Camera waves: the next-event draws of the wave (see [`nee_draws`]).
+    nee_requests: Vec<NeeRequest>,
+    nee: Vec<Option<NeeDraw>>,
+}
+
+/// A camera vertex's next-event estimate, asked for before the wave is shaded.
+#[derive(Clone, Copy, Debug)]
+struct NeeRequest {
+    /// Position in the wave.
+    i: u32,
+    light: u32,
+    x: Vec3,
+    u: [f32; 2],
+}
+
+/// The light chosen for a camera vertex's next-event estimate and its sample.
+#[derive(Clone, Copy, Debug)]
+struct NeeDraw {
+    light: u32,
+    sample: Option<LightSample>,
 }
 
 impl Wave {
@@ -422,6 +443,7 @@ fn trace_light(
         shadow,
         pending,
         blocked,
+        ..
     } = wave;
     // Emission.
     for (slot, &(pixel, sample, _, _)) in coords.iter().enumerate() {
@@ -684,7 +706,10 @@ fn trace_camera(
         shadow,
         pending,
         blocked,
+        nee_requests,
+        nee,
     } = wave;
+    let lanes = tracer.shade_in_lanes();
     for (slot, &(pixel, sample, x, y)) in coords.iter().enumerate() {
         let mut rng = Rng::stream(seed, pixel, sample);
         let (o, d) = cam.ray(x as f32 + rng.f32(), y as f32 + rng.f32());
@@ -714,6 +739,7 @@ fn trace_camera(
         hits.clear();
         hits.resize(rays.len(), Hit::none(0.0));
         tracer.intersect(rays, hits);
+        nee_draws(scene, cfg, paths, rays, hits, lanes, nee_requests, nee);
         shadow.clear();
         pending.clear();
         alive.clear();
@@ -728,6 +754,7 @@ fn trace_camera(
                 rays,
                 hits[i],
                 i,
+                nee[i],
                 lv,
                 &mut out.values,
                 &mut out.records,
@@ -746,8 +773,78 @@ fn trace_camera(
     Some(())
 }
 
-/// One vertex of a camera subpath: emission (s = 0), next-event estimation (s = 1), joins to
-/// every light vertex (s >= 2), then the next direction.
+/// The next-event draws of a camera wave, before its vertices are shaded: `nee[i]` for every
+/// vertex that can reach next-event estimation (a hit on a non-delta surface short of the
+/// last segment; a superset of those [`camera_step`] estimates from). The light and the two
+/// sample numbers are the first draws of a vertex's stream, so taking them here keeps every
+/// stream's order; the samples are taken eight at a time in SIMD lanes if `lanes`
+/// ([`crate::light::Lights::sample8`], bit-identical to one at a time).
+#[allow(clippy::too_many_arguments)]
+fn nee_draws(
+    scene: &Scene,
+    cfg: &BdptConfig,
+    paths: &mut [CameraPath],
+    rays: &RayBatch,
+    hits: &[Hit],
+    lanes: bool,
+    requests: &mut Vec<NeeRequest>,
+    nee: &mut Vec<Option<NeeDraw>>,
+) {
+    let lights = &scene.lights;
+    nee.clear();
+    nee.resize(paths.len(), None);
+    if lights.is_empty() {
+        return;
+    }
+    requests.clear();
+    for (i, p) in paths.iter_mut().enumerate() {
+        let hit = hits[i];
+        if !hit.is_hit()
+            || p.depth + 1 >= cfg.max_depth
+            || scene.material_of(hit.prim).is_delta()
+        {
+            continue;
+        }
+        let ray = rays.get(i);
+        let x = scene.surface(hit.prim, ray.origin, ray.dir, hit.t).x;
+        let light = lights.choose(p.rng.f32()) as u32;
+        let u = [p.rng.f32(), p.rng.f32()];
+        requests.push(NeeRequest {
+            i: i as u32,
+            light,
+            x,
+            u,
+        });
+    }
+    let mut put = |r: &NeeRequest, sample: Option<LightSample>| {
+        nee[r.i as usize] = Some(NeeDraw {
+            light: r.light,
+            sample,
+        });
+    };
+    if lanes {
+        for chunk in requests.chunks(8) {
+            // Lanes past the last request repeat it; their samples are dropped.
+            let r = |l: usize| &chunk[l.min(chunk.len() - 1)];
+            let samples = lights.sample8(
+                &std::array::from_fn(|l| r(l).light as usize),
+                &std::array::from_fn(|l| r(l).x),
+                &std::array::from_fn(|l| r(l).u),
+            );
+            for (r, ls) in chunk.iter().zip(samples) {
+                put(r, ls);
+            }
+        }
+    } else {
+        for r in requests.iter() {
+            put(r, lights.sample_one(r.light as usize, r.x, r.u));
+        }
+    }
+}
+
+/// One vertex of a camera subpath: emission (s = 0), next-event estimation (s = 1) with the
+/// light sample drawn for it by [`nee_draws`], joins to every light vertex (s >= 2), then the
+/// next direction.
 #[allow(clippy::too_many_arguments)]
 #[inline]
 fn camera_step(
@@ -757,6 +854,7 @@ fn camera_step(
     rays: &RayBatch,
     hit: Hit,
     i: usize,
+    nee: Option<NeeDraw>,
     light_vertices: &[LightVertex],
     values: &mut [Vec3],
     records: &mut Vec<StrategyRecord>,
@@ -835,11 +933,11 @@ fn camera_step(
     let mat = scene.material_of(hit.prim);
     if !mat.is_delta() {
         // (1, t): next-event estimation.
-        if !lights.is_empty() {
-            let j = lights.choose(p.rng.f32());
-            let u = [p.rng.f32(), p.rng.f32()];
+        debug_assert!(lights.is_empty() || nee.is_some(), "no next-event draw");
+        if let Some(NeeDraw { light, sample }) = nee {
+            let j = light as usize;
             if s.light != Some(j)
-                && let Some(ls) = lights.sample_one(j, s.x, u)
+                && let Some(ls) = sample
                 && let Some((f, pdf_fwd, pdf_rev)) = mat.eval_pdfs(wo, ls.wi, s.n, cfg.sampling)
             {
                 let cos_light = ls.normal.dot(ls.wi).abs();
