@@ -519,14 +519,17 @@ fn trace_light(
         pending.clear();
         alive.clear();
         next_rays.clear();
+        let wave_start = vertices.len();
         for (i, p) in paths.iter_mut().enumerate() {
-            let next = light_step(
-                scene, cfg, area, p, rays, hits[i], i, vertices, shadow, pending,
-            );
+            let next = light_step(scene, cfg, p, rays, hits[i], i, vertices);
             alive.push(next.is_some());
             if let Some(r) = next {
                 next_rays.push(r);
             }
+        }
+        splat_to_camera(scene, cfg, area, &vertices[wave_start..], shadow, pending);
+        if cfg.light_only {
+            vertices.clear(); // light tracing joins nothing to them
         }
         retain_flagged(paths, alive);
         resolve(tracer, shadow, pending, blocked, out, cfg.record_strategies);
@@ -536,20 +539,65 @@ fn trace_light(
     Some(())
 }
 
-/// One vertex of a light subpath: store it, splat it to the camera, scatter.
-#[allow(clippy::too_many_arguments)]
+/// Strategies (depth + 1, 1): a wave's new light vertices seen by the camera, queued for
+/// their shadow rays in order. Taken after the wave's vertices, in one loop, whose
+/// iterations (each a chain of f64 divisions and roots in [`see`]) overlap.
+fn splat_to_camera(
+    scene: &Scene,
+    cfg: &BdptConfig,
+    area: f32,
+    vertices: &[LightVertex],
+    shadow: &mut RayBatch,
+    pending: &mut Vec<Pending>,
+) {
+    for y in vertices {
+        if y.depth >= cfg.max_depth {
+            continue;
+        }
+        let Some(c) = see(scene, y.x, y.n, y.err) else {
+            continue;
+        };
+        let mat = scene.material_of(y.prim);
+        let Some((f, _, rev)) = mat.eval_pdfs(y.wi, c.to_eye, y.n, cfg.sampling) else {
+            continue;
+        };
+        let cos_y = c.to_eye.dot(y.n).abs();
+        let w = if cfg.light_only {
+            1.0
+        } else {
+            mis::weight_to_camera(
+                cfg.mis,
+                &y.mis,
+                camera_pdf_w(area, c.cos_cam),
+                cos_y,
+                c.dist2,
+                rev,
+            )
+        };
+        let value = y.beta * f * (cos_y / (c.dist2 * area * c.cos_cam.powi(3)) * w);
+        if value.max_element() > 0.0 {
+            shadow.push(c.ray);
+            pending.push(Pending {
+                target: c.pixel,
+                splat: true,
+                value,
+                weight: w,
+                strategy: strategy_index(y.depth + 1, 1) as u32,
+            });
+        }
+    }
+}
+
+/// One vertex of a light subpath: store it (for joins and the camera splat), scatter.
 #[inline]
 fn light_step(
     scene: &Scene,
     cfg: &BdptConfig,
-    area: f32,
     p: &mut LightPath,
     rays: &RayBatch,
     hit: Hit,
     i: usize,
     vertices: &mut Vec<LightVertex>,
-    shadow: &mut RayBatch,
-    pending: &mut Vec<Pending>,
 ) -> Option<Ray> {
     if !hit.is_hit() {
         return None;
@@ -578,49 +626,17 @@ fn light_step(
     p.depth += 1;
     let mat = scene.material_of(hit.prim);
     if !mat.is_delta() {
-        if !cfg.light_only {
-            vertices.push(LightVertex {
-                slot: p.slot,
-                x: s.x,
-                n: s.n,
-                err: s.err,
-                wi,
-                beta: p.beta,
-                prim: hit.prim,
-                mis: p.mis,
-                depth: p.depth,
-            });
-        }
-        // Strategy (depth + 1, 1): this vertex seen by the camera.
-        if p.depth < cfg.max_depth
-            && let Some(c) = see(scene, s.x, s.n, s.err)
-            && let Some((f, _, rev)) = mat.eval_pdfs(wi, c.to_eye, s.n, cfg.sampling)
-        {
-            let cos_y = c.to_eye.dot(s.n).abs();
-            let w = if cfg.light_only {
-                1.0
-            } else {
-                mis::weight_to_camera(
-                    m,
-                    &p.mis,
-                    camera_pdf_w(area, c.cos_cam),
-                    cos_y,
-                    c.dist2,
-                    rev,
-                )
-            };
-            let value = p.beta * f * (cos_y / (c.dist2 * area * c.cos_cam.powi(3)) * w);
-            if value.max_element() > 0.0 {
-                shadow.push(c.ray);
-                pending.push(Pending {
-                    target: c.pixel,
-                    splat: true,
-                    value,
-                    weight: w,
-                    strategy: strategy_index(p.depth + 1, 1) as u32,
-                });
-            }
-        }
+        vertices.push(LightVertex {
+            slot: p.slot,
+            x: s.x,
+            n: s.n,
+            err: s.err,
+            wi,
+            beta: p.beta,
+            prim: hit.prim,
+            mis: p.mis,
+            depth: p.depth,
+        });
     }
     // A further vertex is useful only if it can still be part of a path of <= max_depth.
     if p.depth + 2 > cfg.max_depth {
@@ -799,10 +815,7 @@ fn nee_draws(
     requests.clear();
     for (i, p) in paths.iter_mut().enumerate() {
         let hit = hits[i];
-        if !hit.is_hit()
-            || p.depth + 1 >= cfg.max_depth
-            || scene.material_of(hit.prim).is_delta()
-        {
+        if !hit.is_hit() || p.depth + 1 >= cfg.max_depth || scene.material_of(hit.prim).is_delta() {
             continue;
         }
         let ray = rays.get(i);
