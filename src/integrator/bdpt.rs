@@ -659,7 +659,7 @@ fn light_step(
 /// Samples the next direction at a vertex, updating throughput and MIS quantities, with
 /// Russian roulette from `rr_start` segments; `None` ends the subpath.
 #[allow(clippy::too_many_arguments)]
-#[inline]
+#[inline(always)]
 fn scatter(
     mat: &Material,
     wo: Vec3,
