@@ -95,6 +95,8 @@ struct LightPath {
     slot: u32,
     rng: Rng,
     beta: Vec3,
+    /// `1 / max(β₀)`: Russian roulette weighs the throughput against the emitted one.
+    rr_scale: f32,
     depth: u32,
     mis: SubpathMis,
     light: usize,
@@ -494,10 +496,12 @@ fn trace_light(
             continue;
         }
         rays.push(spawn(y0, ns, err_y0, dir));
+        let beta = l.emission * (cos_y0 / emission_pdf_w);
         paths.push(LightPath {
             slot: slot as u32,
             rng,
-            beta: l.emission * (cos_y0 / emission_pdf_w),
+            beta,
+            rr_scale: 1.0 / beta.max_element(),
             depth: 0,
             mis: SubpathMis::default(),
             light: j,
@@ -650,6 +654,7 @@ fn light_step(
         cfg,
         Transport::Importance,
         &mut p.beta,
+        p.rr_scale,
         &mut p.mis,
         p.depth,
     )
@@ -657,7 +662,10 @@ fn light_step(
 }
 
 /// Samples the next direction at a vertex, updating throughput and MIS quantities, with
-/// Russian roulette from `rr_start` segments; `None` ends the subpath.
+/// Russian roulette from `rr_start` segments on the throughput `beta` times `rr_scale`
+/// (1 for camera subpaths, whose throughput starts at 1; the inverse of the emitted
+/// throughput for light subpaths, which otherwise carry tens of units and would never be
+/// cut); `None` ends the subpath.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
 fn scatter(
@@ -668,6 +676,7 @@ fn scatter(
     cfg: &BdptConfig,
     transport: Transport,
     beta: &mut Vec3,
+    rr_scale: f32,
     state: &mut SubpathMis,
     depth: u32,
 ) -> Option<Vec3> {
@@ -681,7 +690,7 @@ fn scatter(
     }
     *beta *= bs.weight;
     if depth >= cfg.rr_start {
-        let q = beta.max_element().min(0.95);
+        let q = (beta.max_element() * rr_scale).min(0.95);
         if !(rng.f32() < q) {
             return None;
         }
@@ -1030,6 +1039,7 @@ fn camera_step(
         cfg,
         Transport::Radiance,
         &mut p.beta,
+        1.0,
         &mut p.mis,
         depth,
     )?;
