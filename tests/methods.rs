@@ -177,3 +177,55 @@ fn scalar_and_packet_agree_for_every_method_and_no_mode_makes_nan() {
         }
     }
 }
+
+/// Russian roulette on a light subpath weighs its throughput against the one it started
+/// with, so how long light subpaths run does not depend on how bright the light is: cornell
+/// with its lamp at 1/1000, 1 and 1000 times its emission traces the same number of light
+/// rays (to rounding of the scaled throughputs), and its image scales with the emission.
+/// (Weighing the raw throughput, the dim lamp's subpaths died at the first roulette and the
+/// bright ones almost never did.)
+#[test]
+fn light_subpath_roulette_does_not_depend_on_the_lights_brightness() {
+    use neumann::integrator::pt::PtConfig;
+    use neumann::render::{self, Budget, Job};
+    use neumann::scene::Scene;
+    use std::sync::atomic::AtomicBool;
+
+    let path = common::scene_path("cornell.toml");
+    let src = std::fs::read_to_string(&path).unwrap();
+    let lamp = "emission = [50.0, 45.0, 38.0]";
+    assert!(src.contains(lamp), "cornell.toml's lamp changed");
+    let run = |scale: f64, method: Method| {
+        let e = [50.0, 45.0, 38.0].map(|c| c * scale);
+        let text = src.replace(lamp, &format!("emission = [{}, {}, {}]", e[0], e[1], e[2]));
+        let scene = Scene::parse(&text, "cornell.toml")
+            .unwrap()
+            .with_size(32, 24);
+        let job = Job {
+            method,
+            ..Job::pt(Backend::Packet, 2, 7, Budget::Spp(8), PtConfig::default())
+        };
+        let out = render::render(&scene, &job, &AtomicBool::new(false), &|_, _| {}).unwrap();
+        let f = &out.film;
+        let mean = (0..f.len()).map(|i| f.mean(i).element_sum()).sum::<f64>() / f.len() as f64;
+        (out.rays.light, mean)
+    };
+    for method in [Method::Lt, Method::Bdpt] {
+        let (rays, mean) = run(1.0, method);
+        assert!(rays > 32 * 24 * 8 * 2, "{method:?}: only {rays} light rays");
+        for scale in [1e-3, 1e3] {
+            let (r, m) = run(scale, method);
+            let dr = (r as f64 / rays as f64 - 1.0).abs();
+            assert!(
+                dr < 0.01,
+                "{method:?} ×{scale}: {r} light rays against {rays}"
+            );
+            let dm = (m / (mean * scale) - 1.0).abs();
+            assert!(
+                dm < 0.01,
+                "{method:?} ×{scale}: mean {m} against {}",
+                mean * scale
+            );
+        }
+    }
+}
