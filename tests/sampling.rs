@@ -544,12 +544,9 @@ fn glass_chooses_reflection_with_fresnel_probability_and_obeys_snell() {
     assert!(z < 4.0, "z = {z}");
 }
 
-/// `eval_pdfs` is `eval` with `pdf` both ways, for every non-delta material and sampling
-/// mode (the glossy reverse density through the lobe's symmetry, to rounding).
-#[test]
-fn eval_pdfs_matches_eval_and_pdf_both_ways() {
-    let n = Vec3::new(0.1, 0.97, -0.2).normalize();
-    let mats = [
+/// A diffuse material and a narrow and a wide glossy lobe.
+fn non_delta_materials() -> [Material; 3] {
+    [
         Material::Diffuse {
             albedo: Vec3::new(0.2, 0.5, 0.8),
         },
@@ -561,7 +558,15 @@ fn eval_pdfs_matches_eval_and_pdf_both_ways() {
             albedo: Vec3::splat(0.9),
             lobe: GaussianLobe::new(40f32.to_radians()),
         },
-    ];
+    ]
+}
+
+/// `eval_pdfs` is `eval` with `pdf` both ways, for every non-delta material and sampling
+/// mode (the glossy reverse density through the lobe's symmetry, to rounding).
+#[test]
+fn eval_pdfs_matches_eval_and_pdf_both_ways() {
+    let n = Vec3::new(0.1, 0.97, -0.2).normalize();
+    let mats = non_delta_materials();
     let mut rng = Rng::seeded(123);
     let mut some = 0;
     for m in &mats {
@@ -600,19 +605,7 @@ fn eval_pdfs_matches_eval_and_pdf_both_ways() {
 #[test]
 fn sample_pdfs_match_pdf_both_ways() {
     let n = Vec3::new(0.1, 0.97, -0.2).normalize();
-    let mats = [
-        Material::Diffuse {
-            albedo: Vec3::new(0.2, 0.5, 0.8),
-        },
-        Material::Glossy {
-            albedo: Vec3::splat(0.9),
-            lobe: GaussianLobe::new(5f32.to_radians()),
-        },
-        Material::Glossy {
-            albedo: Vec3::splat(0.9),
-            lobe: GaussianLobe::new(40f32.to_radians()),
-        },
-    ];
+    let mats = non_delta_materials();
     let mut rng = Rng::seeded(321);
     let mut checked = 0;
     for m in &mats {
