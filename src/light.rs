@@ -226,6 +226,36 @@ impl Lights {
         })
     }
 
+    /// Samples `n` lights in order: query `i` asks for light `query(i).0` from point
+    /// `query(i).1` with numbers `query(i).2`, and `put(i, sample)` receives the answer. With
+    /// `lanes` (the packet backend's choice) eight at a time through [`Lights::sample8`],
+    /// otherwise one at a time through [`Lights::sample_one`]: the same samples, bit for bit.
+    #[inline]
+    pub fn sample_each(
+        &self,
+        n: usize,
+        lanes: bool,
+        query: impl Fn(usize) -> (usize, Vec3, [f32; 2]),
+        mut put: impl FnMut(usize, Option<LightSample>),
+    ) {
+        if !lanes {
+            for i in 0..n {
+                let (j, x, u) = query(i);
+                put(i, self.sample_one(j, x, u));
+            }
+            return;
+        }
+        for k in (0..n).step_by(8) {
+            let m = (n - k).min(8);
+            // Lanes past the last query repeat it; their samples are dropped.
+            let q: [_; 8] = std::array::from_fn(|l| query(k + l.min(m - 1)));
+            let samples = self.sample8(&q.map(|q| q.0), &q.map(|q| q.1), &q.map(|q| q.2));
+            for (l, s) in samples.into_iter().take(m).enumerate() {
+                put(k + l, s);
+            }
+        }
+    }
+
     /// [`Lights::sample_one`] for eight shading points at once, bit for bit (the packet
     /// backend's next-event estimation): lane `l` samples light `js[l]` from `xs[l]` with
     /// `us[l]`. The cone construction runs in `f64x4` lanes with the same operations in the

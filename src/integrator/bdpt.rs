@@ -838,30 +838,18 @@ fn nee_draws(
             u,
         });
     }
-    let mut put = |r: &NeeRequest, sample: Option<LightSample>| {
-        nee[r.i as usize] = Some(NeeDraw {
-            light: r.light,
-            sample,
-        });
-    };
-    if lanes {
-        for chunk in requests.chunks(8) {
-            // Lanes past the last request repeat it; their samples are dropped.
-            let r = |l: usize| &chunk[l.min(chunk.len() - 1)];
-            let samples = lights.sample8(
-                &std::array::from_fn(|l| r(l).light as usize),
-                &std::array::from_fn(|l| r(l).x),
-                &std::array::from_fn(|l| r(l).u),
-            );
-            for (r, ls) in chunk.iter().zip(samples) {
-                put(r, ls);
-            }
-        }
-    } else {
-        for r in requests.iter() {
-            put(r, lights.sample_one(r.light as usize, r.x, r.u));
-        }
-    }
+    lights.sample_each(
+        requests.len(),
+        lanes,
+        |k| (requests[k].light as usize, requests[k].x, requests[k].u),
+        |k, sample| {
+            let r = &requests[k];
+            nee[r.i as usize] = Some(NeeDraw {
+                light: r.light,
+                sample,
+            });
+        },
+    );
 }
 
 /// One vertex of a camera subpath: emission (s = 0), next-event estimation (s = 1) with the

@@ -376,26 +376,14 @@ fn next_events(
             });
         }
     };
-    if lanes {
-        for chunk in events.chunks(8) {
-            // Lanes past the last event repeat it; their samples are dropped.
-            let e = |l: usize| &chunk[l.min(chunk.len() - 1)];
-            let samples = lights.sample8(
-                &std::array::from_fn(|l| e(l).light as usize),
-                &std::array::from_fn(|l| e(l).x),
-                &std::array::from_fn(|l| e(l).u),
-            );
-            for (e, ls) in chunk.iter().zip(samples) {
-                if let Some(ls) = ls {
-                    finish(e, ls);
-                }
+    lights.sample_each(
+        events.len(),
+        lanes,
+        |i| (events[i].light as usize, events[i].x, events[i].u),
+        |i, ls| {
+            if let Some(ls) = ls {
+                finish(&events[i], ls);
             }
-        }
-    } else {
-        for e in events {
-            if let Some(ls) = lights.sample_one(e.light as usize, e.x, e.u) {
-                finish(e, ls);
-            }
-        }
-    }
+        },
+    );
 }
