@@ -55,8 +55,18 @@ pub struct Lights {
     of_sphere: Vec<u32>,
 }
 
+/// Four lanes of the cone construction of [`Lights::sample8`].
+struct Cone4 {
+    on_surface: u32,
+    outside: u32,
+    wi: [[f64; 4]; 3],
+    p: [[f64; 4]; 3],
+    n: [[f64; 4]; 3],
+    pdf_w: [f64; 4],
+}
+
 /// A sampled light point.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, Default)]
 pub struct LightSample {
     /// The point on the light and the light's outward normal there.
     pub point: Vec3,
@@ -227,21 +237,32 @@ impl Lights {
     }
 
     /// Samples `n` lights in order: query `i` asks for light `query(i).0` from point
-    /// `query(i).1` with numbers `query(i).2`, and `put(i, sample)` receives the answer. With
-    /// `lanes` (the packet backend's choice) eight at a time through [`Lights::sample8`],
-    /// otherwise one at a time through [`Lights::sample_one`]: the same samples, bit for bit.
+    /// `query(i).1` with numbers `query(i).2`; the answer goes to `out[i]` if `valid[i]`
+    /// (both resized to `n`). With `lanes` (the packet backend's choice) eight at a time
+    /// through [`Lights::sample8`], otherwise one at a time through [`Lights::sample_one`]:
+    /// the same samples, bit for bit. The samples are written where they are read from,
+    /// field by field: handing them on as values (`Option`s) made every sample a copy of a
+    /// just-written struct, which stalls on store forwarding.
     #[inline]
     pub fn sample_each(
         &self,
         n: usize,
         lanes: bool,
         query: impl Fn(usize) -> (usize, Vec3, [f32; 2]),
-        mut put: impl FnMut(usize, Option<LightSample>),
+        out: &mut Vec<LightSample>,
+        valid: &mut Vec<bool>,
     ) {
+        out.clear();
+        out.resize(n, LightSample::default());
+        valid.clear();
+        valid.resize(n, false);
         if !lanes {
             for i in 0..n {
                 let (j, x, u) = query(i);
-                put(i, self.sample_one(j, x, u));
+                if let Some(s) = self.sample_one(j, x, u) {
+                    out[i] = s;
+                    valid[i] = true;
+                }
             }
             return;
         }
@@ -249,9 +270,14 @@ impl Lights {
             let m = (n - k).min(8);
             // Lanes past the last query repeat it; their samples are dropped.
             let q: [_; 8] = std::array::from_fn(|l| query(k + l.min(m - 1)));
-            let samples = self.sample8(&q.map(|q| q.0), &q.map(|q| q.1), &q.map(|q| q.2));
-            for (l, s) in samples.into_iter().take(m).enumerate() {
-                put(k + l, s);
+            let bits = self.sample8(
+                &q.map(|q| q.0),
+                &q.map(|q| q.1),
+                &q.map(|q| q.2),
+                &mut out[k..k + m],
+            );
+            for (l, v) in valid[k..k + m].iter_mut().enumerate() {
+                *v = bits & (1 << l) != 0;
             }
         }
     }
@@ -259,101 +285,134 @@ impl Lights {
     /// [`Lights::sample_one`] for eight shading points at once, bit for bit (the packet
     /// backend's next-event estimation): lane `l` samples light `js[l]` from `xs[l]` with
     /// `us[l]`. The cone construction runs in `f64x4` lanes with the same operations in the
-    /// same order; points inside their light take the scalar path.
+    /// same order; points inside their light take the scalar path. Lanes below
+    /// `out.len()` (at most 8) are written; bit `l` of the answer is set where lane `l`'s
+    /// sample exists.
     pub fn sample8(
         &self,
         js: &[usize; 8],
         xs: &[Vec3; 8],
         us: &[[f32; 2]; 8],
-    ) -> [Option<LightSample>; 8] {
+        out: &mut [LightSample],
+    ) -> u8 {
         let u1 = f32x8::new(us.map(|u| u[1]));
         let (sp8, cp8) = (f32x8::splat(std::f32::consts::TAU) * u1).sin_cos();
         let (sp8, cp8) = (sp8.to_array(), cp8.to_array());
-        let mut out = [None; 8];
-        for h in [0, 4] {
-            let light = |i: usize| &self.list[js[i]];
-            let (cx, cy, cz) = (
-                lanes4(h, |i| light(i).centre.x),
-                lanes4(h, |i| light(i).centre.y),
-                lanes4(h, |i| light(i).centre.z),
-            );
-            let (r, inv_r) = (
-                lanes4(h, |i| light(i).radius),
-                lanes4(h, |i| light(i).inv_radius),
-            );
-            let (xx, xy, xz) = (
-                lanes4(h, |i| xs[i].x as f64),
-                lanes4(h, |i| xs[i].y as f64),
-                lanes4(h, |i| xs[i].z as f64),
-            );
-            let (one, zero) = (f64x4::ONE, f64x4::ZERO);
-            let max0 = |v: f64x4| v.max(zero);
-            let (tx, ty, tz) = (cx - xx, cy - xy, cz - xz);
-            let dc2 = tx * tx + ty * ty + tz * tz;
-            let dc = dc2.sqrt();
-            let on_surface = ((dc - r) * inv_r).abs().simd_lt(f64x4::splat(1e-5));
-            let outside = dc.simd_gt(r);
-            // The outside branch of `sample_one`.
-            let inv = one / dc;
-            let (wx, wy, wz) = (tx * inv, ty * inv, tz * inv);
-            // DVec3::any_orthonormal_pair.
-            let sign = one.copysign(wz);
-            let a = -one / (sign + wz);
-            let b = wx * wy * a;
-            let (t_x, t_y, t_z) = (one + sign * wx * wx * a, sign * b, -sign * wx);
-            let (b_x, b_y, b_z) = (b, sign + wy * wy * a, -wy);
-            // one_minus_cos_cone(r², dc²).
-            let sin2 = r * r / dc2;
-            let omc = sin2 / (one + max0(one - sin2).sqrt());
-            let one_minus_cos = lanes4(h, |i| us[i][0] as f64) * omc;
-            let cos_t = one - one_minus_cos;
-            let sin2_t = max0(one_minus_cos * (f64x4::splat(2.0) - one_minus_cos));
-            let dc_r = dc * inv_r;
-            let cos_a = sin2_t * dc_r + cos_t * max0(one - sin2_t * dc_r * dc_r).sqrt();
-            let cos_a = cos_a.simd_lt(-one).select(-one, cos_a);
-            let cos_a = cos_a.simd_gt(one).select(one, cos_a);
-            let sin_a = max0(one - cos_a * cos_a).sqrt();
-            let (sp, cp) = (lanes4(h, |i| sp8[i] as f64), lanes4(h, |i| cp8[i] as f64));
-            let (s1, s2) = (sin_a * cp, sin_a * sp);
-            let (nx, ny, nz) = (
-                t_x * s1 + b_x * s2 - wx * cos_a,
-                t_y * s1 + b_y * s2 - wy * cos_a,
-                t_z * s1 + b_z * s2 - wz * cos_a,
-            );
-            let st = sin2_t.sqrt();
-            let wi = [
-                (wx * cos_t + (t_x * cp + b_x * sp) * st).to_array(),
-                (wy * cos_t + (t_y * cp + b_y * sp) * st).to_array(),
-                (wz * cos_t + (t_z * cp + b_z * sp) * st).to_array(),
-            ];
-            let p = [
-                (cx + nx * r).to_array(),
-                (cy + ny * r).to_array(),
-                (cz + nz * r).to_array(),
-            ];
-            let n = [nx.to_array(), ny.to_array(), nz.to_array()];
-            let pdf_w = (one / (f64x4::splat(TAU) * omc)).to_array();
-            let (on_surface, outside) = (on_surface.to_bitmask(), outside.to_bitmask());
-            for i in 0..4 {
-                let k = h + i;
-                out[k] = if on_surface & (1 << i) != 0 {
-                    None
-                } else if outside & (1 << i) == 0 {
-                    self.sample_one(js[k], xs[k], us[k])
-                } else {
-                    let wi = DVec3::new(wi[0][i], wi[1][i], wi[2][i]);
-                    let pdf_w = pdf_w[i];
-                    (wi.is_finite() && pdf_w.is_finite() && pdf_w > 0.0).then(|| LightSample {
-                        point: DVec3::new(p[0][i], p[1][i], p[2][i]).as_vec3(),
-                        normal: DVec3::new(n[0][i], n[1][i], n[2][i]).as_vec3(),
-                        wi: wi.as_vec3(),
-                        pdf: (pdf_w * self.pmf[js[k]] as f64) as f32,
-                        emission: light(k).emission,
-                    })
-                };
+        // Both halves' arithmetic first, then the answers: the two f64 chains of divisions
+        // and square roots are independent, and without branches between them they overlap.
+        let halves = [
+            self.cone4(0, js, xs, us, &sp8, &cp8),
+            self.cone4(4, js, xs, us, &sp8, &cp8),
+        ];
+        let mut valid = 0;
+        for (k, o) in out.iter_mut().enumerate() {
+            let (c, i) = (&halves[k / 4], k % 4);
+            if c.on_surface & (1 << i) != 0 {
+                continue;
+            }
+            if c.outside & (1 << i) == 0 {
+                if let Some(s) = self.sample_one(js[k], xs[k], us[k]) {
+                    *o = s;
+                    valid |= 1 << k;
+                }
+                continue;
+            }
+            let wi = DVec3::new(c.wi[0][i], c.wi[1][i], c.wi[2][i]);
+            let pdf_w = c.pdf_w[i];
+            if wi.is_finite() && pdf_w.is_finite() && pdf_w > 0.0 {
+                o.point = DVec3::new(c.p[0][i], c.p[1][i], c.p[2][i]).as_vec3();
+                o.normal = DVec3::new(c.n[0][i], c.n[1][i], c.n[2][i]).as_vec3();
+                o.wi = wi.as_vec3();
+                o.pdf = (pdf_w * self.pmf[js[k]] as f64) as f32;
+                o.emission = self.list[js[k]].emission;
+                valid |= 1 << k;
             }
         }
-        out
+        valid
+    }
+
+    /// The outside (cone) branch of [`Lights::sample_one`] for lanes `h .. h + 4` of a
+    /// [`Lights::sample8`] call, with the masks of lanes on and outside their light.
+    #[inline(always)]
+    fn cone4(
+        &self,
+        h: usize,
+        js: &[usize; 8],
+        xs: &[Vec3; 8],
+        us: &[[f32; 2]; 8],
+        sp8: &[f32; 8],
+        cp8: &[f32; 8],
+    ) -> Cone4 {
+        let light = |i: usize| &self.list[js[i]];
+        let (cx, cy, cz) = (
+            lanes4(h, |i| light(i).centre.x),
+            lanes4(h, |i| light(i).centre.y),
+            lanes4(h, |i| light(i).centre.z),
+        );
+        let (r, inv_r) = (
+            lanes4(h, |i| light(i).radius),
+            lanes4(h, |i| light(i).inv_radius),
+        );
+        let (xx, xy, xz) = (
+            lanes4(h, |i| xs[i].x as f64),
+            lanes4(h, |i| xs[i].y as f64),
+            lanes4(h, |i| xs[i].z as f64),
+        );
+        let (one, zero) = (f64x4::ONE, f64x4::ZERO);
+        let max0 = |v: f64x4| v.max(zero);
+        let (tx, ty, tz) = (cx - xx, cy - xy, cz - xz);
+        let dc2 = tx * tx + ty * ty + tz * tz;
+        let dc = dc2.sqrt();
+        let on_surface = ((dc - r) * inv_r).abs().simd_lt(f64x4::splat(1e-5));
+        let outside = dc.simd_gt(r);
+        // The outside branch of `sample_one`.
+        let inv = one / dc;
+        let (wx, wy, wz) = (tx * inv, ty * inv, tz * inv);
+        // DVec3::any_orthonormal_pair.
+        let sign = one.copysign(wz);
+        let a = -one / (sign + wz);
+        let b = wx * wy * a;
+        let (t_x, t_y, t_z) = (one + sign * wx * wx * a, sign * b, -sign * wx);
+        let (b_x, b_y, b_z) = (b, sign + wy * wy * a, -wy);
+        // one_minus_cos_cone(r², dc²).
+        let sin2 = r * r / dc2;
+        let omc = sin2 / (one + max0(one - sin2).sqrt());
+        let one_minus_cos = lanes4(h, |i| us[i][0] as f64) * omc;
+        let cos_t = one - one_minus_cos;
+        let sin2_t = max0(one_minus_cos * (f64x4::splat(2.0) - one_minus_cos));
+        let dc_r = dc * inv_r;
+        let cos_a = sin2_t * dc_r + cos_t * max0(one - sin2_t * dc_r * dc_r).sqrt();
+        let cos_a = cos_a.simd_lt(-one).select(-one, cos_a);
+        let cos_a = cos_a.simd_gt(one).select(one, cos_a);
+        let sin_a = max0(one - cos_a * cos_a).sqrt();
+        let (sp, cp) = (lanes4(h, |i| sp8[i] as f64), lanes4(h, |i| cp8[i] as f64));
+        let (s1, s2) = (sin_a * cp, sin_a * sp);
+        let (nx, ny, nz) = (
+            t_x * s1 + b_x * s2 - wx * cos_a,
+            t_y * s1 + b_y * s2 - wy * cos_a,
+            t_z * s1 + b_z * s2 - wz * cos_a,
+        );
+        let st = sin2_t.sqrt();
+        let wi = [
+            (wx * cos_t + (t_x * cp + b_x * sp) * st).to_array(),
+            (wy * cos_t + (t_y * cp + b_y * sp) * st).to_array(),
+            (wz * cos_t + (t_z * cp + b_z * sp) * st).to_array(),
+        ];
+        let p = [
+            (cx + nx * r).to_array(),
+            (cy + ny * r).to_array(),
+            (cz + nz * r).to_array(),
+        ];
+        let n = [nx.to_array(), ny.to_array(), nz.to_array()];
+        let pdf_w = (one / (f64x4::splat(TAU) * omc)).to_array();
+        Cone4 {
+            on_surface: on_surface.to_bitmask(),
+            outside: outside.to_bitmask(),
+            wi,
+            p,
+            n,
+            pdf_w,
+        }
     }
 
     /// Density per steradian (selection included) with which sampling from `x` produces the
@@ -418,7 +477,9 @@ mod tests {
                 (light.centre + dir * light.radius * k).as_vec3()
             });
             let us: [[f32; 2]; 8] = std::array::from_fn(|_| [rng.f32(), rng.f32()]);
-            let got = lights.sample8(&js, &xs, &us);
+            let mut out = [LightSample::default(); 8];
+            let valid = lights.sample8(&js, &xs, &us, &mut out);
+            let got: [_; 8] = std::array::from_fn(|l| (valid & (1 << l) != 0).then_some(out[l]));
             for l in 0..8 {
                 let want = lights.sample_one(js[l], xs[l], us[l]);
                 let bits = |s: &LightSample| {

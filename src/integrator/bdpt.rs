@@ -157,26 +157,30 @@ struct Wave {
     shadow: RayBatch,
     pending: Vec<Pending>,
     blocked: Vec<bool>,
-    /// Camera waves: the next-event draws of the wave (see [`nee_draws`]).
+    /// Camera waves: the next-event draws of the wave (see [`nee_draws`]): the requests,
+    /// their light samples (where they exist), and each vertex's request.
     nee_requests: Vec<NeeRequest>,
-    nee: Vec<Option<NeeDraw>>,
+    nee_samples: Vec<LightSample>,
+    nee_sampled: Vec<bool>,
+    nee: Vec<u32>,
 }
 
 /// A camera vertex's next-event estimate, asked for before the wave is shaded.
 #[derive(Clone, Copy, Debug)]
 struct NeeRequest {
-    /// Position in the wave.
-    i: u32,
     light: u32,
     x: Vec3,
     u: [f32; 2],
 }
 
+/// No next-event draw for this vertex (in [`Wave::nee`]).
+const NO_DRAW: u32 = u32::MAX;
+
 /// The light chosen for a camera vertex's next-event estimate and its sample.
 #[derive(Clone, Copy, Debug)]
-struct NeeDraw {
+struct NeeDraw<'a> {
     light: u32,
-    sample: Option<LightSample>,
+    sample: Option<&'a LightSample>,
 }
 
 impl Wave {
@@ -732,6 +736,8 @@ fn trace_camera(
         pending,
         blocked,
         nee_requests,
+        nee_samples,
+        nee_sampled,
         nee,
     } = wave;
     let lanes = tracer.shade_in_lanes();
@@ -764,7 +770,18 @@ fn trace_camera(
         hits.clear();
         hits.resize(rays.len(), Hit::none(0.0));
         tracer.intersect(rays, hits);
-        nee_draws(scene, cfg, paths, rays, hits, lanes, nee_requests, nee);
+        nee_draws(
+            scene,
+            cfg,
+            paths,
+            rays,
+            hits,
+            lanes,
+            nee_requests,
+            nee_samples,
+            nee_sampled,
+            nee,
+        );
         shadow.clear();
         pending.clear();
         alive.clear();
@@ -772,6 +789,13 @@ fn trace_camera(
         for (i, p) in paths.iter_mut().enumerate() {
             let lv =
                 &vertices[starts[p.slot as usize] as usize..starts[p.slot as usize + 1] as usize];
+            let draw = (nee[i] != NO_DRAW).then(|| {
+                let k = nee[i] as usize;
+                NeeDraw {
+                    light: nee_requests[k].light,
+                    sample: nee_sampled[k].then(|| &nee_samples[k]),
+                }
+            });
             let next = camera_step(
                 scene,
                 cfg,
@@ -779,7 +803,7 @@ fn trace_camera(
                 rays,
                 hits[i],
                 i,
-                nee[i],
+                draw,
                 lv,
                 &mut out.values,
                 &mut out.records,
@@ -813,11 +837,13 @@ fn nee_draws(
     hits: &[Hit],
     lanes: bool,
     requests: &mut Vec<NeeRequest>,
-    nee: &mut Vec<Option<NeeDraw>>,
+    samples: &mut Vec<LightSample>,
+    sampled: &mut Vec<bool>,
+    nee: &mut Vec<u32>,
 ) {
     let lights = &scene.lights;
     nee.clear();
-    nee.resize(paths.len(), None);
+    nee.resize(paths.len(), NO_DRAW);
     if lights.is_empty() {
         return;
     }
@@ -831,24 +857,15 @@ fn nee_draws(
         let x = scene.surface(hit.prim, ray.origin, ray.dir, hit.t).x;
         let light = lights.choose(p.rng.f32()) as u32;
         let u = [p.rng.f32(), p.rng.f32()];
-        requests.push(NeeRequest {
-            i: i as u32,
-            light,
-            x,
-            u,
-        });
+        nee[i] = requests.len() as u32;
+        requests.push(NeeRequest { light, x, u });
     }
     lights.sample_each(
         requests.len(),
         lanes,
         |k| (requests[k].light as usize, requests[k].x, requests[k].u),
-        |k, sample| {
-            let r = &requests[k];
-            nee[r.i as usize] = Some(NeeDraw {
-                light: r.light,
-                sample,
-            });
-        },
+        samples,
+        sampled,
     );
 }
 

@@ -137,6 +137,9 @@ struct Scratch {
     shadow_rays: RayBatch,
     pending: Vec<Pending>,
     events: Vec<NextEvent>,
+    /// The light samples of a wave's next events, and whether each exists.
+    samples: Vec<LightSample>,
+    sampled: Vec<bool>,
     blocked: Vec<bool>,
 }
 
@@ -218,6 +221,8 @@ fn trace(
         shadow_rays,
         pending,
         events,
+        samples,
+        sampled,
         blocked,
     } = sc;
     events.clear();
@@ -248,7 +253,8 @@ fn trace(
             }
         }
         retain_flagged(paths, alive);
-        next_events(scene, cfg, events, lanes, shadow_rays, pending);
+        lights_sample(scene, events, lanes, samples, sampled);
+        next_events(scene, cfg, events, samples, sampled, shadow_rays, pending);
         events.clear();
         if !shadow_rays.is_empty() {
             occlude_wave(tracer, shadow_rays, blocked, counts);
@@ -346,22 +352,43 @@ fn step(
     Some(spawn(s.x, s.n, s.err, bs.wi))
 }
 
-/// Samples the lights of a wave's next-event estimates (eight at a time in SIMD lanes if
-/// `lanes`, bit-identical to one at a time) and queues the non-zero contributions for
-/// their shadow rays, in order.
+/// Samples the lights of a wave's next-event estimates, eight at a time in SIMD lanes if
+/// `lanes` (bit-identical to one at a time).
+fn lights_sample(
+    scene: &Scene,
+    events: &[NextEvent],
+    lanes: bool,
+    samples: &mut Vec<LightSample>,
+    sampled: &mut Vec<bool>,
+) {
+    scene.lights.sample_each(
+        events.len(),
+        lanes,
+        |i| (events[i].light as usize, events[i].x, events[i].u),
+        samples,
+        sampled,
+    );
+}
+
+/// Queues the non-zero next-event contributions of a wave for their shadow rays, in order.
 fn next_events(
     scene: &Scene,
     cfg: &PtConfig,
     events: &[NextEvent],
-    lanes: bool,
+    samples: &[LightSample],
+    sampled: &[bool],
     shadow_rays: &mut RayBatch,
     pending: &mut Vec<Pending>,
 ) {
-    let lights = &scene.lights;
-    let mut finish = |e: &NextEvent, ls: LightSample| {
+    for ((e, ls), _) in events
+        .iter()
+        .zip(samples)
+        .zip(sampled)
+        .filter(|(_, ok)| **ok)
+    {
         let mat = scene.material_of(e.prim);
         let Some((f, pb, _)) = mat.eval_pdfs(e.wo, ls.wi, e.n, cfg.sampling) else {
-            return;
+            continue;
         };
         let w = power_heuristic(ls.pdf, pb);
         let value = e.beta * f * ls.emission * (ls.wi.dot(e.n).abs() * w / ls.pdf);
@@ -375,15 +402,5 @@ fn next_events(
                 value,
             });
         }
-    };
-    lights.sample_each(
-        events.len(),
-        lanes,
-        |i| (events[i].light as usize, events[i].x, events[i].u),
-        |i, ls| {
-            if let Some(ls) = ls {
-                finish(&events[i], ls);
-            }
-        },
-    );
+    }
 }
