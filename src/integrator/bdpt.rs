@@ -619,6 +619,9 @@ fn light_step(
         return None;
     }
     // The MIS state is read only by BDPT's weights (light tracing weighs every splat 1).
+    // It is updated in a local and stored from there: copying it back out of the path right
+    // after its two halves were written stalled on store forwarding.
+    let mut mis = p.mis;
     if !cfg.light_only {
         if p.depth == 0 {
             let nee = if s.light == Some(p.light) {
@@ -626,11 +629,12 @@ fn light_step(
             } else {
                 scene.lights.pdf(p.light, s.x, p.y0)
             };
-            p.mis = SubpathMis::light_first_hit(m, nee, p.emission_pdf_w, p.cos_y0, cos_in);
+            mis = SubpathMis::light_first_hit(m, nee, p.emission_pdf_w, p.cos_y0, cos_in);
         } else {
-            p.mis.hit(m, hit.t * hit.t, cos_in);
+            mis.hit(m, hit.t * hit.t, cos_in);
         }
     }
+    p.mis = mis;
     p.depth += 1;
     let mat = scene.material_of(hit.prim);
     if !mat.is_delta() {
@@ -642,7 +646,7 @@ fn light_step(
             wi,
             beta: p.beta,
             prim: hit.prim,
-            mis: p.mis,
+            mis,
             depth: p.depth,
         });
     }
