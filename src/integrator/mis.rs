@@ -25,6 +25,10 @@
 //! Russian roulette is not part of these densities: the weights stay a partition of unity
 //! over the strategies, which is all unbiasedness needs.
 //!
+//! Each heuristic is multiplicative (`mis(a / b) = mis(a) / mis(b)`), so a weight
+//! `1 / (1 + Σ mis(a_k / b))` is taken as `mis(b) / (mis(b) + Σ mis(a_k))`: one division
+//! instead of one per ratio (they sat on the critical path of every join).
+//!
 //! The quantities are f64: with the power heuristic they are products of squared density
 //! ratios along the path, which leave f32's range on long paths or tiny lights (a 7-segment
 //! path with density 1e-35 already overflows it).
@@ -95,9 +99,10 @@ impl SubpathMis {
             cos_y0 as f64,
             cos_y1 as f64,
         );
+        let inv = 1.0 / (emit * c1);
         SubpathMis {
-            dvcm: m.mis(nee * c0 / (emit * c1)),
-            dvc: m.mis(c0 / emit) / m.mis(c1),
+            dvcm: m.mis(nee * c0 * inv),
+            dvc: m.mis(c0 * inv),
         }
     }
 
@@ -105,9 +110,9 @@ impl SubpathMis {
     /// (> 0) at the new vertex.
     #[inline]
     pub fn hit(&mut self, m: MisMode, dist2: f32, cos: f32) {
-        let c = m.mis(cos as f64);
-        self.dvcm *= m.mis(dist2 as f64) / c;
-        self.dvc /= c;
+        let inv = 1.0 / m.mis(cos as f64);
+        self.dvcm *= m.mis(dist2 as f64) * inv;
+        self.dvc *= inv;
     }
 
     /// Leaving a vertex in a sampled direction with cosine `cos_out` (> 0), density
@@ -120,18 +125,11 @@ impl SubpathMis {
             self.dvcm = 0.0;
             self.dvc *= m.mis(cos_out);
         } else {
-            self.dvc = m.mis(cos_out / dir_pdf) * (self.dvc * m.mis(rev_pdf) + self.dvcm);
-            self.dvcm = m.mis(1.0 / dir_pdf);
+            let inv = 1.0 / dir_pdf;
+            self.dvc = m.mis(cos_out * inv) * (self.dvc * m.mis(rev_pdf) + self.dvcm);
+            self.dvcm = m.mis(inv);
         }
     }
-}
-
-/// Area density at the end of a segment of squared length `dist2` from a density
-/// `pdf_w` per steradian at its start, `cos` at its end; in f64, so that a tiny density
-/// times a small cosine does not underflow to "this strategy cannot make the path".
-#[inline]
-fn to_area(pdf_w: f32, cos: f32, dist2: f32) -> f64 {
-    pdf_w as f64 * cos as f64 / dist2 as f64
 }
 
 /// Weight of a camera path that hits an emitter point `y` (strategy (0, t)).
@@ -153,13 +151,13 @@ pub fn weight_emitter_hit(
     dist2: f32,
     emission_pdf_w: f32,
 ) -> f32 {
-    let w_camera = if direct_view {
-        m.mis(area_pdf as f64) * cam.dvcm
-    } else {
-        m.mis(to_area(nee_pdf_w, cos_light, dist2)) * cam.dvcm
-            + m.mis(emission_pdf_w as f64) * cam.dvc
-    };
-    (1.0 / (1.0 + w_camera)) as f32
+    if direct_view {
+        return (1.0 / (1.0 + m.mis(area_pdf as f64) * cam.dvcm)) as f32;
+    }
+    let d = m.mis(dist2 as f64);
+    let w_camera = m.mis(nee_pdf_w as f64 * cos_light as f64) * cam.dvcm
+        + m.mis(emission_pdf_w as f64) * cam.dvc * d;
+    (d / (d + w_camera)) as f32
 }
 
 /// Weight of next-event estimation at a camera vertex (strategy (1, t)): the light point was
@@ -178,11 +176,11 @@ pub fn weight_nee(
     cos_cam: f32,
     cos_light: f32,
 ) -> f32 {
-    let (nee, emit) = (nee_pdf_w as f64, emission_pdf_w as f64);
-    let w_light = m.mis(bsdf_pdf as f64 / nee);
-    let w_camera = m.mis(emit * cos_cam as f64 / (nee * cos_light as f64))
-        * (cam.dvcm + cam.dvc * m.mis(bsdf_rev_pdf as f64));
-    (1.0 / (w_light + 1.0 + w_camera)) as f32
+    let (nee, emit, cos_light) = (nee_pdf_w as f64, emission_pdf_w as f64, cos_light as f64);
+    let d = m.mis(nee * cos_light);
+    let w_light = m.mis(bsdf_pdf as f64 * cos_light);
+    let w_camera = m.mis(emit * cos_cam as f64) * (cam.dvcm + cam.dvc * m.mis(bsdf_rev_pdf as f64));
+    (d / (w_light + d + w_camera)) as f32
 }
 
 /// Weight of connecting light vertex `y` to the camera (strategy (s, 1), s >= 2): a camera
@@ -198,9 +196,10 @@ pub fn weight_to_camera(
     dist2: f32,
     light_rev_pdf: f32,
 ) -> f32 {
-    let w_light = m.mis(to_area(cam_pdf_w, cos_y, dist2))
+    let d = m.mis(dist2 as f64);
+    let w_light = m.mis(cam_pdf_w as f64 * cos_y as f64)
         * (light.dvcm + light.dvc * m.mis(light_rev_pdf as f64));
-    (1.0 / (w_light + 1.0)) as f32
+    (d / (w_light + d)) as f32
 }
 
 /// Weight of splatting a light's start point to the camera (strategy (1, 1)): it was chosen
@@ -214,7 +213,8 @@ pub fn weight_light_point_to_camera(
     dist2: f32,
     area_pdf: f32,
 ) -> f32 {
-    (1.0 / (1.0 + m.mis(to_area(cam_pdf_w, cos_y, dist2) / area_pdf as f64))) as f32
+    let d = m.mis(dist2 as f64 * area_pdf as f64);
+    (d / (d + m.mis(cam_pdf_w as f64 * cos_y as f64))) as f32
 }
 
 /// Weight of joining camera vertex `z` and light vertex `y` (strategy (s, t), s, t >= 2):
@@ -235,9 +235,10 @@ pub fn weight_connect(
     cos_light: f32,
     dist2: f32,
 ) -> f32 {
-    let w_light = m.mis(to_area(cam_pdf_w, cos_light, dist2))
+    let d = m.mis(dist2 as f64);
+    let w_light = m.mis(cam_pdf_w as f64 * cos_light as f64)
         * (light.dvcm + light.dvc * m.mis(light_rev_pdf as f64));
-    let w_camera = m.mis(to_area(light_pdf_w, cos_cam, dist2))
+    let w_camera = m.mis(light_pdf_w as f64 * cos_cam as f64)
         * (cam.dvcm + cam.dvc * m.mis(cam_rev_pdf as f64));
-    (1.0 / (w_light + 1.0 + w_camera)) as f32
+    (d / (w_light + d + w_camera)) as f32
 }
