@@ -134,7 +134,7 @@ pub struct BsdfSample {
 
 /// The normal flipped to the side of `wo`, and `cos θo` against it.
 #[inline]
-fn facing(wo: Vec3, n: Vec3) -> (Vec3, f32) {
+pub(crate) fn facing(wo: Vec3, n: Vec3) -> (Vec3, f32) {
     let c = wo.dot(n);
     if c < 0.0 { (-n, -c) } else { (n, c) }
 }

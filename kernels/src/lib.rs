@@ -29,7 +29,7 @@ pub mod sphere;
 pub use geometry::{Geometry, Prim};
 pub use glam::Vec3;
 pub use plane::Planes;
-pub use ray::{Hit, Hit8, LANES, NO_HIT, Ray, Ray8, RayBatch, first_lanes};
+pub use ray::{Appender, Hit, Hit8, LANES, NO_HIT, Ray, Ray8, RayBatch, first_lanes};
 pub use sphere::{Anchor, Spheres};
 pub use wide;
 

@@ -11,7 +11,7 @@
 //! `tmax = +inf` is allowed and means "unbounded"; a hit at infinity never counts.
 
 use glam::Vec3;
-use wide::{f32x8, i32x8};
+use wide::{f32x8, i32x8, u32x8};
 
 /// Number of rays in a packet.
 pub const LANES: usize = 8;
@@ -182,6 +182,75 @@ impl Hit8 {
     }
 }
 
+/// `COMPRESS[m]`: lane `j` holds the index of the `j`-th set bit of `m` (0 past the last).
+const COMPRESS: [[u32; LANES]; 1 << LANES] = {
+    let mut t = [[0u32; LANES]; 1 << LANES];
+    let mut m = 0;
+    while m < 1 << LANES {
+        let (mut j, mut l) = (0, 0);
+        while l < LANES {
+            if m & (1 << l) != 0 {
+                t[m][j] = l as u32;
+                j += 1;
+            }
+            l += 1;
+        }
+        m += 1;
+    }
+    t
+};
+
+/// Appends the kept lanes of eight-lane fields to a list stored as whole packets of eight
+/// (a [`RayBatch`], or a caller's list of per-ray values kept beside one): packet `k` is the
+/// list's last, partly filled from lane `o`, and `k + 1` a fresh one for what does not fit.
+/// One permute a field moves the kept lanes, in order, to lanes `o, o + 1, …` (mod 8).
+#[derive(Clone, Copy, Debug)]
+pub struct Appender {
+    idx: u32x8,
+    cur: f32x8,
+    next: f32x8,
+}
+
+impl Appender {
+    /// For appending the lanes set in `keep` (of eight) to a list of length `*len`, which
+    /// it advances; also returns the packet `k` the list ends in (its last, or the next
+    /// one if the last is full). The caller provides packets `k` and `k + 1` (the second
+    /// fresh, its lanes never read), and afterwards keeps `len.div_ceil(8)` of them.
+    #[inline]
+    pub fn new(len: &mut usize, keep: u32) -> (usize, Appender) {
+        let keep = keep & ((1 << LANES) - 1);
+        let n = keep.count_ones() as usize;
+        let (k, o) = (*len / LANES, *len % LANES);
+        *len += n;
+        let lane = u32x8::new([0, 1, 2, 3, 4, 5, 6, 7]);
+        // Lane j takes the ((j - o) mod 8)-th kept lane.
+        let rotate = (lane + u32x8::splat((LANES - o) as u32)) & u32x8::splat(LANES as u32 - 1);
+        let idx = u32x8::new(COMPRESS[keep as usize]).shuffle(rotate);
+        let on = |m: u32x8| wide::bytemuck::cast::<u32x8, f32x8>(m);
+        let (o, end) = (u32x8::splat(o as u32), u32x8::splat((o + n) as u32));
+        let cur = on(!lane.simd_lt(o) & lane.simd_lt(end));
+        let next = on((lane + u32x8::splat(LANES as u32)).simd_lt(end));
+        (k, Appender { idx, cur, next })
+    }
+
+    /// Appends the kept lanes of `v`: into `cur` (packet `k`'s field) from lane `o`, the
+    /// rest into `next` (packet `k + 1`'s).
+    #[inline]
+    pub fn append(&self, cur: &mut f32x8, next: &mut f32x8, v: f32x8) {
+        use wide::bytemuck::cast;
+        let moved: f32x8 = cast(cast::<f32x8, u32x8>(v).shuffle(self.idx));
+        *cur = self.cur.select(moved, *cur);
+        *next = moved;
+    }
+
+    /// Sets the appended lanes of an `active` mask field.
+    #[inline]
+    pub fn append_mask(&self, cur: &mut f32x8, next: &mut f32x8) {
+        *cur |= self.cur;
+        *next = self.next;
+    }
+}
+
 /// A list of rays in structure-of-arrays form, stored as whole packets, so that packet `k`
 /// (rays `8k .. 8k+8`) is one aligned block of nine vectors.
 #[derive(Clone, Debug, Default)]
@@ -259,6 +328,47 @@ impl RayBatch {
         }
         p.active.as_mut_array()[l] = f32::from_bits(u32::MAX);
         self.len += 1;
+    }
+
+    /// Appends the lanes of `rays` whose bit is set in `keep`, in lane order (`rays.active`
+    /// is not read), a field at a time: each field's kept lanes are packed together and
+    /// rotated to the batch's end by one lane permute ([`Appender`]), then blended into the
+    /// last packet and written to the next. Taking the lanes out one at a time cost as much
+    /// as the arithmetic that made them.
+    #[inline]
+    pub fn push_lanes(&mut self, rays: &Ray8, keep: u32) {
+        let (k, a) = Appender::new(&mut self.len, keep);
+        let z = f32x8::ZERO;
+        let empty = Ray8 {
+            ox: z,
+            oy: z,
+            oz: z,
+            dx: z,
+            dy: z,
+            dz: z,
+            tmin: z,
+            tmax: z,
+            active: z,
+        };
+        self.packets.resize(k + 2, empty);
+        let [cur, next] = &mut self.packets[k..k + 2] else {
+            unreachable!("resized above")
+        };
+        let fields = [
+            (&mut cur.ox, &mut next.ox, rays.ox),
+            (&mut cur.oy, &mut next.oy, rays.oy),
+            (&mut cur.oz, &mut next.oz, rays.oz),
+            (&mut cur.dx, &mut next.dx, rays.dx),
+            (&mut cur.dy, &mut next.dy, rays.dy),
+            (&mut cur.dz, &mut next.dz, rays.dz),
+            (&mut cur.tmin, &mut next.tmin, rays.tmin),
+            (&mut cur.tmax, &mut next.tmax, rays.tmax),
+        ];
+        for (c, n, v) in fields {
+            a.append(c, n, v);
+        }
+        a.append_mask(&mut cur.active, &mut next.active);
+        self.packets.truncate(self.len.div_ceil(LANES));
     }
 
     /// Ray `i`.

@@ -218,6 +218,48 @@ fn huge_and_tiny_spheres_are_hit_where_expected() {
     assert!((h.t as f64 - (5.0 + 0.125e-6)).abs() < 1e-5, "{h:?}");
 }
 
+/// `push_lanes` with any pattern of kept lanes, mixed with `push`, builds the batch that
+/// `push` alone builds from the kept rays: the same rays in the same order, the same
+/// packets, and only their lanes active.
+#[test]
+fn push_lanes_appends_exactly_the_kept_lanes() {
+    let mut g = Gen::new(11);
+    for round in 0..300 {
+        let mut got = RayBatch::new();
+        let mut want = RayBatch::new();
+        for _ in 0..(round % 12) {
+            if g.range(0.0, 1.0) < 0.3 {
+                let r = Ray::new(g.in_box(3.0), g.dir(), 0.0, g.range(0.1, 9.0));
+                got.push(r);
+                want.push(r);
+                continue;
+            }
+            let rays: Vec<Ray> = (0..LANES)
+                .map(|_| Ray::new(g.in_box(3.0), g.dir(), g.range(0.0, 0.1), 5.0))
+                .collect();
+            // Every pattern shows up, all and none included.
+            let keep = (g.range(0.0, 256.0) as u32).min(255) | if round % 7 == 0 { !0 } else { 0 };
+            got.push_lanes(&Ray8::from_rays(&rays), keep);
+            for (l, r) in rays.iter().enumerate() {
+                if keep & (1 << l) != 0 {
+                    want.push(*r);
+                }
+            }
+        }
+        assert_eq!(got.len(), want.len(), "round {round}");
+        assert_eq!(got.num_packets(), want.num_packets(), "round {round}");
+        for k in 0..got.num_packets() {
+            assert_eq!(
+                got.packet(k).active_bits(),
+                first_lanes(want.len() - k * LANES).to_bitmask(),
+                "round {round} packet {k}"
+            );
+        }
+        let (a, b): (Vec<Ray>, Vec<Ray>) = (got.iter().collect(), want.iter().collect());
+        assert_eq!(a, b, "round {round}");
+    }
+}
+
 #[test]
 fn packets_of_every_fill_level_match_scalar() {
     let mut geo = Geometry::new();

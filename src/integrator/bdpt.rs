@@ -26,8 +26,10 @@ use std::cell::RefCell;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use glam::Vec3;
-use neumann_kernels::{Hit, Ray, RayBatch};
+use neumann_kernels::wide::{bytemuck, f32x8, i32x8};
+use neumann_kernels::{Appender, Hit, LANES, Ray, RayBatch};
 
+use super::join::{self, CameraEnd, End, HALF, Joined, LightBlock, Prepared};
 use super::mis::{self, MisMode, SubpathMis};
 use super::{
     Splat, StrategyRecord, Tile, TileSamples, occlude_wave, retain_flagged, shadow_ray, spawn,
@@ -89,6 +91,58 @@ struct LightVertex {
     depth: u32,
 }
 
+impl LightVertex {
+    #[inline(always)]
+    fn end<'a>(&self, scene: &'a Scene) -> End<'a> {
+        End {
+            mat: scene.material_of(self.prim),
+            x: self.x,
+            n: self.n,
+            w: self.wi,
+            err: self.err,
+            beta: self.beta,
+            mis: self.mis,
+        }
+    }
+}
+
+/// A camera vertex waiting for its joins in lanes ([`join_wave`]).
+#[derive(Clone, Copy, Debug)]
+struct CameraJoin {
+    end: CameraEnd,
+    slot: u32,
+    /// Segments from the eye.
+    depth: u32,
+    /// The first of its slot's light vertices, in [`Scratch::vertices`] and in
+    /// [`Scratch::blocks`], and how many of them it can join.
+    first: u32,
+    block: u32,
+    count: u32,
+    /// For the joins [`join::join`] takes.
+    x: Vec3,
+    n: Vec3,
+    wo: Vec3,
+    err: f32,
+    beta: Vec3,
+    mis: SubpathMis,
+    prim: u32,
+}
+
+impl CameraJoin {
+    #[inline(always)]
+    fn end<'a>(&self, scene: &'a Scene) -> End<'a> {
+        End {
+            mat: scene.material_of(self.prim),
+            x: self.x,
+            n: self.n,
+            w: self.wo,
+            err: self.err,
+            beta: self.beta,
+            mis: self.mis,
+        }
+    }
+}
+
 /// A light subpath in flight.
 #[derive(Clone, Debug)]
 struct LightPath {
@@ -131,6 +185,95 @@ struct Pending {
     strategy: u32,
 }
 
+/// The contributions waiting for a wave's shadow rays, one per ray and in packets aligned
+/// with the ray batch's (`u32` fields as `f32` bits), so that a batch of joins in lanes
+/// appends its kept lanes a field at a time ([`Appender`]), as it appends their rays.
+#[derive(Default)]
+struct PendingBatch {
+    len: usize,
+    packets: Vec<PendingPack>,
+}
+
+#[derive(Clone, Copy, Debug, Default)]
+struct PendingPack {
+    target: f32x8,
+    splat: f32x8,
+    value: [f32x8; 3],
+    weight: f32x8,
+    strategy: f32x8,
+}
+
+impl PendingBatch {
+    fn clear(&mut self) {
+        self.len = 0;
+        self.packets.clear();
+    }
+
+    #[inline]
+    fn push(&mut self, p: Pending) {
+        let (k, l) = (self.len / LANES, self.len % LANES);
+        if l == 0 {
+            self.packets.push(PendingPack::default());
+        }
+        let pack = &mut self.packets[k];
+        let bits = |x: u32| f32::from_bits(x);
+        let [vx, vy, vz] = &mut pack.value;
+        let fields = [
+            (&mut pack.target, bits(p.target)),
+            (&mut pack.splat, bits(p.splat as u32)),
+            (vx, p.value.x),
+            (vy, p.value.y),
+            (vz, p.value.z),
+            (&mut pack.weight, p.weight),
+            (&mut pack.strategy, bits(p.strategy)),
+        ];
+        for (f, x) in fields {
+            f.as_mut_array()[l] = x;
+        }
+        self.len += 1;
+    }
+
+    /// Appends the lanes set in `keep`, as [`RayBatch::push_lanes`] appends rays: camera
+    /// contributions (not splats) to `target`, `value`, `weight`, `strategy`, lane by lane.
+    #[inline]
+    fn push_lanes(
+        &mut self,
+        target: f32x8,
+        value: [f32x8; 3],
+        weight: f32x8,
+        strategy: f32x8,
+        keep: u32,
+    ) {
+        let (k, a) = Appender::new(&mut self.len, keep);
+        self.packets.resize(k + 2, PendingPack::default());
+        let [cur, next] = &mut self.packets[k..k + 2] else {
+            unreachable!("resized above")
+        };
+        a.append(&mut cur.target, &mut next.target, target);
+        a.append(&mut cur.splat, &mut next.splat, f32x8::ZERO);
+        for ((c, n), v) in cur.value.iter_mut().zip(&mut next.value).zip(value) {
+            a.append(c, n, v);
+        }
+        a.append(&mut cur.weight, &mut next.weight, weight);
+        a.append(&mut cur.strategy, &mut next.strategy, strategy);
+        self.packets.truncate(self.len.div_ceil(LANES));
+    }
+
+    #[inline]
+    fn get(&self, i: usize) -> Pending {
+        assert!(i < self.len, "pending {i} of {}", self.len);
+        let (pack, l) = (&self.packets[i / LANES], i % LANES);
+        let at = |v: &f32x8| v.as_array()[l];
+        Pending {
+            target: at(&pack.target).to_bits(),
+            splat: at(&pack.splat).to_bits() != 0,
+            value: Vec3::new(at(&pack.value[0]), at(&pack.value[1]), at(&pack.value[2])),
+            weight: at(&pack.weight),
+            strategy: at(&pack.strategy).to_bits(),
+        }
+    }
+}
+
 /// The buffers of one tile's waves, kept by each worker thread from tile to tile: allocating
 /// them afresh cost every tile page faults and reallocation copies (about a tenth of BDPT's
 /// time), like pbrt's per-thread scratch buffers.
@@ -142,6 +285,10 @@ struct Scratch {
     vertices: Vec<LightVertex>,
     starts: Vec<u32>,
     cursor: Vec<u32>,
+    /// Packet backend: each slot's light vertices four at a time for the lane joins, and
+    /// where each slot's blocks start.
+    blocks: Vec<LightBlock>,
+    block_starts: Vec<u32>,
     light_paths: Vec<LightPath>,
     camera_paths: Vec<CameraPath>,
     wave: Wave,
@@ -155,8 +302,10 @@ struct Wave {
     hits: Vec<Hit>,
     alive: Vec<bool>,
     shadow: RayBatch,
-    pending: Vec<Pending>,
+    pending: PendingBatch,
     blocked: Vec<bool>,
+    /// Camera waves, packet backend: the vertices to join in lanes after the wave is shaded.
+    joins: Vec<CameraJoin>,
     /// Camera waves: the next-event draws of the wave (see [`nee_draws`]): the requests,
     /// their light samples (where they exist), and each vertex's request.
     nee_requests: Vec<NeeRequest>,
@@ -247,14 +396,6 @@ fn see(scene: &Scene, x: Vec3, n: Vec3, err: f32) -> Option<CameraHit> {
     })
 }
 
-/// A shadow ray between two surface points, each offset off its own surface toward the
-/// other by its bound.
-fn join_ray(x: Vec3, nx: Vec3, ex: f32, y: Vec3, ny: Vec3, ey: f32) -> Option<Ray> {
-    let d = y - x;
-    let y_off = y + ny * if d.dot(ny) <= 0.0 { ey } else { -ey };
-    shadow_ray(x, nx, ex, y_off, 0.0)
-}
-
 /// Renders samples `first .. first + n` of every pixel of `tile` by light tracing or BDPT.
 /// `None` if `stop` was raised.
 #[allow(clippy::too_many_arguments)]
@@ -314,6 +455,8 @@ fn render_tile_in(
         vertices,
         starts,
         cursor,
+        blocks,
+        block_starts,
         light_paths,
         camera_paths,
         wave,
@@ -362,6 +505,22 @@ fn render_tile_in(
             vertices[*k as usize] = *v;
             *k += 1;
         }
+        // The packet backend's lane joins read each slot's vertices four at a time.
+        blocks.clear();
+        block_starts.clear();
+        if tracer.shade_in_lanes() {
+            for s in 0..slots {
+                block_starts.push(blocks.len() as u32);
+                let slot = &vertices[starts[s] as usize..starts[s + 1] as usize];
+                for chunk in slot.chunks(HALF) {
+                    blocks.push(LightBlock::default());
+                    let b = blocks.last_mut().expect("pushed above");
+                    for (l, y) in chunk.iter().enumerate() {
+                        b.set(l, cfg.mis, cfg.sampling, &y.end(scene), y.depth as i32);
+                    }
+                }
+            }
+        }
         trace_camera(
             scene,
             tracer,
@@ -370,6 +529,8 @@ fn render_tile_in(
             seed,
             vertices,
             starts,
+            blocks,
+            block_starts,
             &mut out,
             stop,
             camera_paths,
@@ -383,7 +544,7 @@ fn render_tile_in(
 fn resolve(
     tracer: &dyn Tracer,
     rays: &RayBatch,
-    pending: &[Pending],
+    pending: &PendingBatch,
     blocked: &mut Vec<bool>,
     out: &mut TileSamples,
     record: bool,
@@ -392,7 +553,8 @@ fn resolve(
         return;
     }
     occlude_wave(tracer, rays, blocked, &mut out.rays);
-    for (p, &b) in pending.iter().zip(blocked.iter()) {
+    for (i, &b) in blocked.iter().enumerate() {
+        let p = &pending.get(i);
         if b {
             continue;
         }
@@ -556,7 +718,7 @@ fn splat_to_camera(
     area: f32,
     vertices: &[LightVertex],
     shadow: &mut RayBatch,
-    pending: &mut Vec<Pending>,
+    pending: &mut PendingBatch,
 ) {
     for y in vertices {
         if y.depth >= cfg.max_depth {
@@ -720,6 +882,8 @@ fn trace_camera(
     seed: u64,
     vertices: &[LightVertex],
     starts: &[u32],
+    blocks: &[LightBlock],
+    block_starts: &[u32],
     out: &mut TileSamples,
     stop: &AtomicBool,
     paths: &mut Vec<CameraPath>,
@@ -739,6 +903,7 @@ fn trace_camera(
         shadow,
         pending,
         blocked,
+        joins,
         nee_requests,
         nee_samples,
         nee_sampled,
@@ -791,8 +956,13 @@ fn trace_camera(
         alive.clear();
         next_rays.clear();
         for (i, p) in paths.iter_mut().enumerate() {
-            let lv =
-                &vertices[starts[p.slot as usize] as usize..starts[p.slot as usize + 1] as usize];
+            let first = starts[p.slot as usize];
+            let lv = &vertices[first as usize..starts[p.slot as usize + 1] as usize];
+            let join_to = JoinTo {
+                vertices: lv,
+                first,
+                block: block_starts.get(p.slot as usize).copied(),
+            };
             let draw = (nee[i] != NO_DRAW).then(|| {
                 let k = nee[i] as usize;
                 NeeDraw {
@@ -808,7 +978,8 @@ fn trace_camera(
                 hits[i],
                 i,
                 draw,
-                lv,
+                join_to,
+                joins,
                 &mut out.values,
                 &mut out.records,
                 shadow,
@@ -819,6 +990,7 @@ fn trace_camera(
                 next_rays.push(r);
             }
         }
+        join_wave(scene, cfg, joins, vertices, blocks, shadow, pending);
         retain_flagged(paths, alive);
         resolve(tracer, shadow, pending, blocked, out, cfg.record_strategies);
         std::mem::swap(rays, next_rays);
@@ -873,6 +1045,145 @@ fn nee_draws(
     );
 }
 
+/// A camera vertex's slot's light vertices: the slice, where it starts in
+/// [`Scratch::vertices`], and where its blocks start in [`Scratch::blocks`] (packet
+/// backend only).
+#[derive(Clone, Copy)]
+struct JoinTo<'a> {
+    vertices: &'a [LightVertex],
+    first: u32,
+    block: Option<u32>,
+}
+
+/// Queues a join of camera vertex `depth` of `slot` to light vertex `y` for its shadow ray.
+#[inline(always)]
+fn push_join(
+    shadow: &mut RayBatch,
+    pending: &mut PendingBatch,
+    slot: u32,
+    depth: u32,
+    y: &LightVertex,
+    j: Joined,
+) {
+    shadow.push(j.ray);
+    pending.push(Pending {
+        target: slot,
+        splat: false,
+        value: j.value,
+        weight: j.weight,
+        strategy: strategy_index(y.depth + 1, depth + 1) as u32,
+    });
+}
+
+/// The joins of a camera wave's vertices deferred by [`camera_step`] (packet backend): each
+/// one's light vertices four at a time (a run), two runs per [`join::join8`] batch, in
+/// order (camera vertices in wave order, each one's light vertices in depth order), queued
+/// for their shadow rays; a light vertex the lanes do not take through [`join::join`] in
+/// its place. Each slot's pending contributions stay in the order the scalar backend queues
+/// them, so both backends' images stay the same bit for bit.
+fn join_wave(
+    scene: &Scene,
+    cfg: &BdptConfig,
+    joins: &mut Vec<CameraJoin>,
+    vertices: &[LightVertex],
+    blocks: &[LightBlock],
+    shadow: &mut RayBatch,
+    pending: &mut PendingBatch,
+) {
+    let mut out = JoinOut {
+        scene,
+        cfg,
+        vertices,
+        shadow,
+        pending,
+    };
+    let mut held: Option<(&CameraJoin, u32)> = None;
+    for c in joins.iter() {
+        for k in 0..c.count.div_ceil(HALF as u32) {
+            match held.take() {
+                None => held = Some((c, k)),
+                Some(a) => out.batch(blocks, a, Some((c, k))),
+            }
+        }
+    }
+    if let Some(a) = held {
+        out.batch(blocks, a, None);
+    }
+    joins.clear();
+}
+
+/// Where [`join_wave`] queues its joins.
+struct JoinOut<'a, 'b> {
+    scene: &'a Scene,
+    cfg: &'a BdptConfig,
+    vertices: &'a [LightVertex],
+    shadow: &'b mut RayBatch,
+    pending: &'b mut PendingBatch,
+}
+
+impl JoinOut<'_, '_> {
+    /// Runs `a` and `b` (camera vertex, its light vertices `4k ..`) joined in one batch.
+    #[inline(always)]
+    fn batch(
+        &mut self,
+        blocks: &[LightBlock],
+        a: (&CameraJoin, u32),
+        b: Option<(&CameraJoin, u32)>,
+    ) {
+        // The light vertices a run holds, as a lane mask.
+        let valid = |(c, k): (&CameraJoin, u32)| {
+            let n = (c.count - k * HALF as u32).min(HALF as u32);
+            (1u32 << n) - 1
+        };
+        let block = |(c, k): (&CameraJoin, u32)| &blocks[(c.block + k) as usize];
+        let (va, vb) = (valid(a), b.map_or(0, valid));
+        let bb = b.unwrap_or(a);
+        let (ya, yb) = (block(a), block(bb));
+        let j8 = join::join8(self.cfg.mis, &a.0.end, ya, &bb.0.end, yb);
+        // Lanes are queued a run of kept lanes at a time, without a branch on whether a
+        // lane carries light (a mispredicted branch a lane cost more than the lane); a
+        // light vertex the lanes do not take is joined by `join` in its place.
+        let keep = j8.bits & ((ya.lanes as u32 & va) | ((yb.lanes as u32 & vb) << HALF));
+        let mut scalar = (ya.scalar as u32 & va) | ((yb.scalar as u32 & vb) << HALF);
+        let target =
+            bytemuck::cast::<i32x8, f32x8>(join::pair_i32(a.0.slot as i32, bb.0.slot as i32));
+        // strategy_index(s, t) in lanes: with len = s + t - 1, (len - 1)(len + 2)/2 + s.
+        let s_ = join::cat_i32(&ya.depth, &yb.depth) + i32x8::splat(1);
+        let t_ = join::pair_i32(a.0.depth as i32 + 1, bb.0.depth as i32 + 1);
+        let len = s_ + t_ - i32x8::splat(1);
+        let strategy = ((len - i32x8::splat(1)) * (len + i32x8::splat(2))) >> 1;
+        let strategy = bytemuck::cast::<i32x8, f32x8>(strategy + s_);
+        let weight = f32x8::new(j8.weight);
+        let push = |out: &mut Self, mask: u32| {
+            out.shadow.push_lanes(&j8.rays, mask);
+            out.pending
+                .push_lanes(target, j8.value, weight, strategy, mask);
+        };
+        let mut from = 0u32; // lanes below are queued
+        while scalar != 0 {
+            let l = scalar.trailing_zeros();
+            scalar &= scalar - 1;
+            push(self, keep & !(!0 << l) & (!0 << from));
+            let ((c, k), h) = if (l as usize) < HALF {
+                (a, 0)
+            } else {
+                (bb, HALF)
+            };
+            let y = &self.vertices[(c.first + k * HALF as u32) as usize + l as usize - h];
+            if let Some(j) = join::join(
+                self.cfg.mis,
+                self.cfg.sampling,
+                &c.end(self.scene),
+                &y.end(self.scene),
+            ) {
+                push_join(self.shadow, self.pending, c.slot, c.depth, y, j);
+            }
+            from = l + 1;
+        }
+        push(self, keep & (!0 << from));
+    }
+}
+
 /// One vertex of a camera subpath: emission (s = 0), next-event estimation (s = 1) with the
 /// light sample drawn for it by [`nee_draws`], joins to every light vertex (s >= 2), then the
 /// next direction.
@@ -886,11 +1197,12 @@ fn camera_step(
     hit: Hit,
     i: usize,
     nee: Option<NeeDraw>,
-    light_vertices: &[LightVertex],
+    join_to: JoinTo,
+    joins: &mut Vec<CameraJoin>,
     values: &mut [Vec3],
     records: &mut Vec<StrategyRecord>,
     shadow: &mut RayBatch,
-    pending: &mut Vec<Pending>,
+    pending: &mut PendingBatch,
 ) -> Option<Ray> {
     let lights = &scene.lights;
     let m = cfg.mis;
@@ -1000,43 +1312,49 @@ fn camera_step(
             }
         }
         // (s, t), s >= 2: join to every usable light vertex (in depth order, so the
-        // first one too deep ends the loop).
-        for y in light_vertices {
-            if y.depth + depth + 1 > cfg.max_depth {
-                break;
-            }
-            let d = y.x - s.x;
-            let dist2 = d.length_squared();
-            if !(dist2 > 0.0) {
-                continue;
-            }
-            let dir = d / dist2.sqrt();
-            let Some((f_cam, cam_fwd, cam_rev)) = mat.eval_pdfs(wo, dir, s.n, cfg.sampling) else {
-                continue;
-            };
-            let mat_y = scene.material_of(y.prim);
-            let Some((f_light, light_fwd, light_rev)) =
-                mat_y.eval_pdfs(y.wi, -dir, y.n, cfg.sampling)
-            else {
-                continue;
-            };
-            let (cos_cam, cos_light) = (dir.dot(s.n).abs(), dir.dot(y.n).abs());
-            let w = mis::weight_connect(
-                m, &p.mis, &y.mis, cam_fwd, cam_rev, light_fwd, light_rev, cos_cam, cos_light,
-                dist2,
-            );
-            let value = p.beta * f_cam * f_light * y.beta * (cos_cam * cos_light / dist2 * w);
-            if value.max_element() > 0.0
-                && let Some(r) = join_ray(s.x, s.n, s.err, y.x, y.n, y.err)
-            {
-                shadow.push(r);
-                pending.push(Pending {
-                    target: p.slot,
-                    splat: false,
-                    value,
-                    weight: w,
-                    strategy: strategy_index(y.depth + 1, depth + 1) as u32,
-                });
+        // first one too deep ends the run), in lanes after the wave where the backend
+        // shades in lanes and the BSDF allows it.
+        let lv = join_to.vertices;
+        let count = lv
+            .iter()
+            .position(|y| y.depth + depth + 1 > cfg.max_depth)
+            .unwrap_or(lv.len());
+        let z = End {
+            mat,
+            x: s.x,
+            n: s.n,
+            w: wo,
+            err: s.err,
+            beta: p.beta,
+            mis: p.mis,
+        };
+        let prepared = match join_to.block {
+            Some(_) if count > 0 => CameraEnd::prepare(m, cfg.sampling, &z),
+            _ => Prepared::Scalar,
+        };
+        match prepared {
+            Prepared::Lanes(end) => joins.push(CameraJoin {
+                end,
+                slot: p.slot,
+                depth,
+                first: join_to.first,
+                block: join_to.block.unwrap_or(0),
+                count: count as u32,
+                x: s.x,
+                n: s.n,
+                wo,
+                err: s.err,
+                beta: p.beta,
+                mis: p.mis,
+                prim: hit.prim,
+            }),
+            Prepared::Nothing => {}
+            Prepared::Scalar => {
+                for y in &lv[..count] {
+                    if let Some(j) = join::join(m, cfg.sampling, &z, &y.end(scene)) {
+                        push_join(shadow, pending, p.slot, depth, y, j);
+                    }
+                }
             }
         }
     }
