@@ -114,6 +114,12 @@ impl Camera {
         Some((x, y, depth))
     }
 
+    /// Pixels per unit of `right·v / forward·v` and of `up·v / forward·v` (as
+    /// [`Camera::project`] uses them).
+    pub fn px_per(&self) -> (f64, f64) {
+        (self.px_per_x, self.px_per_y)
+    }
+
     /// Whether every primary ray starts outside the sphere at `c` of radius `r` (by a
     /// relative margin of 1e-3): the closest point of the near-plane rectangle where they
     /// start (the eye, for `near = 0`) lies outside it.

@@ -233,12 +233,13 @@ impl PendingBatch {
         self.len += 1;
     }
 
-    /// Appends the lanes set in `keep`, as [`RayBatch::push_lanes`] appends rays: camera
-    /// contributions (not splats) to `target`, `value`, `weight`, `strategy`, lane by lane.
+    /// Appends the lanes set in `keep`, as [`RayBatch::push_lanes`] appends rays: `target`,
+    /// `value`, `weight`, `strategy` lane by lane, all splats or all camera contributions.
     #[inline]
     fn push_lanes(
         &mut self,
         target: f32x8,
+        splat: bool,
         value: [f32x8; 3],
         weight: f32x8,
         strategy: f32x8,
@@ -250,7 +251,8 @@ impl PendingBatch {
             unreachable!("resized above")
         };
         a.append(&mut cur.target, &mut next.target, target);
-        a.append(&mut cur.splat, &mut next.splat, f32x8::ZERO);
+        let splat = f32x8::splat(f32::from_bits(splat as u32));
+        a.append(&mut cur.splat, &mut next.splat, splat);
         for ((c, n), v) in cur.value.iter_mut().zip(&mut next.value).zip(value) {
             a.append(c, n, v);
         }
@@ -601,6 +603,7 @@ fn trace_light(
     let m = cfg.mis;
     let area = scene.camera.image_plane_area() as f32;
     let weighted = !cfg.light_only;
+    let lanes = tracer.shade_in_lanes();
     paths.clear();
     wave.clear();
     let Wave {
@@ -697,7 +700,7 @@ fn trace_light(
                 next_rays.push(r);
             }
         }
-        splat_to_camera(scene, cfg, area, &vertices[wave_start..], shadow, pending);
+        splat_to_camera(scene, cfg, lanes, &vertices[wave_start..], shadow, pending);
         if cfg.light_only {
             vertices.clear(); // light tracing joins nothing to them
         }
@@ -711,51 +714,123 @@ fn trace_light(
 
 /// Strategies (depth + 1, 1): a wave's new light vertices seen by the camera, queued for
 /// their shadow rays in order. Taken after the wave's vertices, in one loop, whose
-/// iterations (each a chain of f64 divisions and roots in [`see`]) overlap.
+/// iterations (each a chain of f64 divisions and roots in [`see`]) overlap; on the packet
+/// backend eight at a time in SIMD lanes ([`join::splat8`], bit for bit the same).
 fn splat_to_camera(
     scene: &Scene,
     cfg: &BdptConfig,
-    area: f32,
+    lanes: bool,
     vertices: &[LightVertex],
     shadow: &mut RayBatch,
     pending: &mut PendingBatch,
 ) {
-    for y in vertices {
-        if y.depth >= cfg.max_depth {
-            continue;
+    let cam = &scene.camera;
+    let area = cam.image_plane_area() as f32;
+    if !lanes {
+        for y in vertices {
+            if let Some((r, p)) = splat_one(scene, cfg, area, y) {
+                shadow.push(r);
+                pending.push(p);
+            }
         }
-        let Some(c) = see(scene, y.x, y.n, y.err) else {
-            continue;
-        };
-        let mat = scene.material_of(y.prim);
-        let Some((f, _, rev)) = mat.eval_pdfs(y.wi, c.to_eye, y.n, cfg.sampling) else {
-            continue;
-        };
-        let cos_y = c.to_eye.dot(y.n).abs();
-        let w = if cfg.light_only {
-            1.0
-        } else {
-            mis::weight_to_camera(
-                cfg.mis,
-                &y.mis,
-                camera_pdf_w(area, c.cos_cam),
-                cos_y,
-                c.dist2,
-                rev,
-            )
-        };
-        let value = y.beta * f * (cos_y / (c.dist2 * area * c.cos_cam.powi(3)) * w);
-        if value.max_element() > 0.0 {
-            shadow.push(c.ray);
-            pending.push(Pending {
-                target: c.pixel,
-                splat: true,
-                value,
-                weight: w,
-                strategy: strategy_index(y.depth + 1, 1) as u32,
-            });
-        }
+        return;
     }
+    let (px_per_x, px_per_y) = cam.px_per();
+    let eye = join::Eye {
+        eye: cam.eye,
+        forward: cam.forward,
+        right: cam.right,
+        up: cam.up,
+        px_per_x,
+        px_per_y,
+        width: cam.width,
+        height: cam.height,
+        near: cam.near,
+        area,
+    };
+    for chunk in vertices.chunks(LANES) {
+        let mut blocks = [LightBlock::default(); 2];
+        let mut usable = 0u32;
+        for (l, y) in chunk.iter().enumerate() {
+            if y.depth < cfg.max_depth {
+                let b = &mut blocks[l / HALF];
+                b.set(
+                    l % HALF,
+                    cfg.mis,
+                    cfg.sampling,
+                    &y.end(scene),
+                    y.depth as i32,
+                );
+                usable |= 1 << l;
+            }
+        }
+        let [ya, yb] = &blocks;
+        let j = join::splat8(cfg.mis, !cfg.light_only, &eye, ya, yb);
+        let keep = j.bits & (ya.lanes as u32 | (yb.lanes as u32) << HALF) & usable;
+        let mut scalar = (ya.scalar as u32 | (yb.scalar as u32) << HALF) & usable;
+        // strategy_index(s, 1) = (s - 1)(s + 2)/2 + s.
+        let s_ = join::cat_i32(&ya.depth, &yb.depth) + i32x8::splat(1);
+        let strategy = ((s_ - i32x8::splat(1)) * (s_ + i32x8::splat(2))) >> 1;
+        let strategy = bytemuck::cast::<i32x8, f32x8>(strategy + s_);
+        let target = bytemuck::cast::<[u32; LANES], f32x8>(j.pixel);
+        let push = |shadow: &mut RayBatch, pending: &mut PendingBatch, mask: u32| {
+            shadow.push_lanes(&j.rays, mask);
+            pending.push_lanes(target, true, j.value, j.weight, strategy, mask);
+        };
+        let mut from = 0u32; // lanes below are queued
+        while scalar != 0 {
+            let l = scalar.trailing_zeros();
+            scalar &= scalar - 1;
+            push(shadow, pending, keep & !(!0 << l) & (!0 << from));
+            if let Some((r, p)) = splat_one(scene, cfg, area, &chunk[l as usize]) {
+                shadow.push(r);
+                pending.push(p);
+            }
+            from = l + 1;
+        }
+        push(shadow, pending, keep & (!0 << from));
+    }
+}
+
+/// Light vertex `y` seen by the camera (strategy (depth + 1, 1)): its shadow ray toward the
+/// eye and what it adds to the pixel it projects to.
+#[inline(always)]
+fn splat_one(
+    scene: &Scene,
+    cfg: &BdptConfig,
+    area: f32,
+    y: &LightVertex,
+) -> Option<(Ray, Pending)> {
+    if y.depth >= cfg.max_depth {
+        return None;
+    }
+    let c = see(scene, y.x, y.n, y.err)?;
+    let mat = scene.material_of(y.prim);
+    let (f, _, rev) = mat.eval_pdfs(y.wi, c.to_eye, y.n, cfg.sampling)?;
+    let cos_y = c.to_eye.dot(y.n).abs();
+    let w = if cfg.light_only {
+        1.0
+    } else {
+        mis::weight_to_camera(
+            cfg.mis,
+            &y.mis,
+            camera_pdf_w(area, c.cos_cam),
+            cos_y,
+            c.dist2,
+            rev,
+        )
+    };
+    let value = y.beta * f * (cos_y / (c.dist2 * area * c.cos_cam.powi(3)) * w);
+    (value.max_element() > 0.0).then_some((
+        c.ray,
+        Pending {
+            target: c.pixel,
+            splat: true,
+            value,
+            weight: w,
+            strategy: strategy_index(y.depth + 1, 1) as u32,
+        },
+    ))
 }
 
 /// One vertex of a light subpath: store it (for joins and the camera splat), scatter.
@@ -1157,7 +1232,7 @@ impl JoinOut<'_, '_> {
         let push = |out: &mut Self, mask: u32| {
             out.shadow.push_lanes(&j8.rays, mask);
             out.pending
-                .push_lanes(target, j8.value, weight, strategy, mask);
+                .push_lanes(target, false, j8.value, weight, strategy, mask);
         };
         let mut from = 0u32; // lanes below are queued
         while scalar != 0 {

@@ -16,7 +16,7 @@
 //! glossy end, or with uniform direction sampling, goes through [`join`], in its place in
 //! the order.
 
-use glam::Vec3;
+use glam::{DVec3, Vec3};
 use neumann_kernels::{Ray, Ray8};
 use wide::{f32x8, f64x4, i32x8};
 
@@ -231,6 +231,181 @@ impl Joined8 {
             value: Vec3::new(v(0), v(1), v(2)),
             weight: self.weight[l],
         }
+    }
+}
+
+/// The pinhole camera as [`splat8`] sees it (the fields of [`crate::camera::Camera`] that
+/// [`crate::camera::Camera::project`] and BDPT's `see` read).
+#[derive(Clone, Copy, Debug)]
+pub(super) struct Eye {
+    pub eye: DVec3,
+    pub forward: DVec3,
+    pub right: DVec3,
+    pub up: DVec3,
+    pub px_per_x: f64,
+    pub px_per_y: f64,
+    pub width: u32,
+    pub height: u32,
+    pub near: f64,
+    /// Image-plane area at unit distance, as f32.
+    pub area: f32,
+}
+
+/// The camera splats of one [`splat8`] batch: lane `l` adds to `pixel[l]` if bit `l` of
+/// `bits` is set.
+pub(super) struct Splat8 {
+    pub bits: u32,
+    /// The shadow rays toward the eye (`active` not set).
+    pub rays: Ray8,
+    pub value: [f32x8; 3],
+    pub weight: f32x8,
+    pub pixel: [u32; LANES],
+}
+
+/// `v` of two f64 halves as f32 lanes.
+#[inline(always)]
+fn narrow(lo: f64x4, hi: f64x4) -> f32x8 {
+    let (a, b) = (lo.to_array(), hi.to_array());
+    f32x8::new(std::array::from_fn(|l| {
+        if l < HALF {
+            a[l] as f32
+        } else {
+            b[l - HALF] as f32
+        }
+    }))
+}
+
+/// Lanes 0–3 of block `a`'s f32 field widened, or of `b` for `h = 1`.
+#[inline(always)]
+fn wide4(v: &[f32; HALF]) -> f64x4 {
+    f64x4::new([v[0] as f64, v[1] as f64, v[2] as f64, v[3] as f64])
+}
+
+/// The light vertices of `ya` (lanes 0–3) and `yb` (lanes 4–7) seen by the camera and
+/// splatted to the pixels they project to (strategies (s, 1), s >= 2): BDPT's `see` and
+/// `splat_to_camera` in SIMD lanes, bit for bit, for the lanes set in lanes
+/// ([`LightBlock::lanes`]). `weighted` for BDPT's MIS weight (light tracing weighs 1).
+#[inline(always)]
+pub(super) fn splat8(
+    m: MisMode,
+    weighted: bool,
+    cam: &Eye,
+    ya: &LightBlock,
+    yb: &LightBlock,
+) -> Splat8 {
+    let zero = f32x8::ZERO;
+    let (w, h) = (cam.width as f64, cam.height as f64);
+    let (hw, hh) = (f64x4::splat(0.5 * w), f64x4::splat(0.5 * h));
+    let sp = |v: DVec3| [f64x4::splat(v.x), f64x4::splat(v.y), f64x4::splat(v.z)];
+    let (eye, fw, rt, up) = (sp(cam.eye), sp(cam.forward), sp(cam.right), sp(cam.up));
+    let dot = |a: &[f64x4; 3], b: &[f64x4; 3]| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+    let near = f64x4::splat(cam.near);
+    let z64 = f64x4::ZERO;
+    // See: the f64 projection, a half (four lanes) at a time.
+    let mut seen = [0u32; 2];
+    let mut to_eye64 = [[z64; 3]; 2];
+    let (mut d2s, mut cos64, mut tmax64, mut pxs, mut pys) =
+        ([z64; 2], [z64; 2], [z64; 2], [z64; 2], [z64; 2]);
+    for (k, y) in [ya, yb].into_iter().enumerate() {
+        let v = [
+            wide4(&y.x[0]) - eye[0],
+            wide4(&y.x[1]) - eye[1],
+            wide4(&y.x[2]) - eye[2],
+        ];
+        let depth = dot(&v, &fw);
+        let inv = f64x4::ONE / depth;
+        let px = dot(&v, &rt) * inv * f64x4::splat(cam.px_per_x) + hw;
+        let py = hh - dot(&v, &up) * inv * f64x4::splat(cam.px_per_y);
+        let ok = depth.simd_gt(z64)
+            & px.simd_ge(z64)
+            & py.simd_ge(z64)
+            & px.simd_lt(f64x4::splat(w))
+            & py.simd_lt(f64x4::splat(h))
+            & !depth.simd_le(near);
+        let d2 = dot(&v, &v);
+        let d = d2.sqrt();
+        let inv_d = f64x4::ONE / d;
+        // -v exactly (a zero keeps its sign flipped), then scaled.
+        let neg = f64x4::splat(-1.0);
+        to_eye64[k] = [v[0] * neg * inv_d, v[1] * neg * inv_d, v[2] * neg * inv_d];
+        tmax64[k] = d - near * d / depth;
+        d2s[k] = d2;
+        cos64[k] = depth * inv_d;
+        pxs[k] = px;
+        pys[k] = py;
+        seen[k] = ok.to_bitmask() << (k * HALF);
+    }
+    let to_eye = [
+        narrow(to_eye64[0][0], to_eye64[1][0]),
+        narrow(to_eye64[0][1], to_eye64[1][1]),
+        narrow(to_eye64[0][2], to_eye64[1][2]),
+    ];
+    let (yx, yn, ynf) = (cat3(&ya.x, &yb.x), cat3(&ya.n, &yb.n), cat3(&ya.nf, &yb.nf));
+    let err = cat(&ya.err, &yb.err);
+    let side = dot8(to_eye, yn).simd_ge(zero).select(err, -err);
+    let o = [
+        yx[0] + yn[0] * side,
+        yx[1] + yn[1] * side,
+        yx[2] + yn[2] * side,
+    ];
+    let tmax = narrow(tmax64[0], tmax64[1]) - err;
+    let dist2 = narrow(d2s[0], d2s[1]);
+    let cos_cam = narrow(cos64[0], cos64[1]);
+    // Diffuse `eval_pdfs` toward the eye (cos_o > 0 and f != 0 hold in lanes).
+    let cos_i = dot8(to_eye, ynf);
+    let cos_y = dot8(to_eye, yn).abs();
+    let area = f32x8::splat(cam.area);
+    let w8 = if weighted {
+        // mis::weight_to_camera with camera_pdf_w(area, cos_cam) = 1 / (A cos³).
+        let cam_pdf = f32x8::ONE / (area * cos_cam * cos_cam * cos_cam);
+        let (cam_pdf_a, cos_y_a, dist2_a) =
+            (cam_pdf.to_array(), cos_y.to_array(), dist2.to_array());
+        let mut w = [0.0f32; LANES];
+        for (k, y) in [ya, yb].into_iter().enumerate() {
+            let hl = k * HALF;
+            let d = mis4(m, widen(&dist2_a, hl));
+            let w_light = mis4(m, widen(&cam_pdf_a, hl) * widen(&cos_y_a, hl)) * f64x4::new(y.term);
+            let wh = (d / (w_light + d)).to_array();
+            for (o, x) in w[hl..hl + HALF].iter_mut().zip(wh) {
+                *o = x as f32;
+            }
+        }
+        f32x8::new(w)
+    } else {
+        f32x8::ONE
+    };
+    // value = beta * f * (cos_y / (dist2 * area * cos_cam³) * w).
+    let cos3 = cos_cam * cos_cam * cos_cam;
+    let s = cos_y / (dist2 * area * cos3) * w8;
+    let (ybeta, yf) = (cat3(&ya.beta, &yb.beta), cat3(&ya.f, &yb.f));
+    let value: [f32x8; 3] = std::array::from_fn(|c| ybeta[c] * yf[c] * s);
+    let m1 = value[0].simd_gt(value[1]).select(value[0], value[1]);
+    let m2 = m1.simd_gt(value[2]).select(m1, value[2]);
+    let ok = !cos_i.simd_le(zero) & tmax.simd_gt(zero) & m2.simd_gt(zero);
+    let (px, py) = (
+        [pxs[0].to_array(), pxs[1].to_array()],
+        [pys[0].to_array(), pys[1].to_array()],
+    );
+    let pixel = std::array::from_fn(|l| {
+        let (x, y) = (px[l / HALF][l % HALF], py[l / HALF][l % HALF]);
+        (y as u32).min(cam.height - 1) * cam.width + (x as u32).min(cam.width - 1)
+    });
+    Splat8 {
+        bits: ok.to_bitmask() & (seen[0] | seen[1]),
+        rays: Ray8 {
+            ox: o[0],
+            oy: o[1],
+            oz: o[2],
+            dx: to_eye[0],
+            dy: to_eye[1],
+            dz: to_eye[2],
+            tmin: zero,
+            tmax,
+            active: zero,
+        },
+        value,
+        weight: w8,
+        pixel,
     }
 }
 
