@@ -1449,3 +1449,151 @@ fn camera_step(
     p.prev_light = s.light;
     Some(spawn(s.x, s.n, s.err, dir))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sampling::uniform_sphere;
+
+    /// Every lane of [`join::splat8`] whose vertex the lanes take equals the scalar splat
+    /// of [`splat_to_camera`] ([`see`], the BSDF, the MIS weight, the shadow ray, the pixel)
+    /// bit for bit, with and without MIS; lanes left to the scalar splat are exactly the
+    /// glossy vertices. Random vertices on every primitive of cornell.toml (diffuse, black,
+    /// glossy), most in view and facing the eye, some behind it, off the image or too deep.
+    #[test]
+    fn lane_splats_match_scalar_bit_for_bit() {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/cornell.toml");
+        // With a near plane, so that shadow rays toward the eye stop short of it.
+        let src = std::fs::read_to_string(path)
+            .expect("cornell.toml")
+            .replace("fov = 38.0", "fov = 38.0\nnear = 0.5");
+        let scene = Scene::parse(&src, "cornell.toml")
+            .expect("cornell.toml parses")
+            .with_size(64, 48);
+        let cam = &scene.camera;
+        let area = cam.image_plane_area() as f32;
+        let (px_per_x, px_per_y) = cam.px_per();
+        let eye = join::Eye {
+            eye: cam.eye,
+            forward: cam.forward,
+            right: cam.right,
+            up: cam.up,
+            px_per_x,
+            px_per_y,
+            width: cam.width,
+            height: cam.height,
+            near: cam.near,
+            area,
+        };
+        // Light subpaths store no vertex on a mirror.
+        let prims: Vec<u32> = (0..(scene.geometry.spheres.len() + scene.geometry.planes.len())
+            as u32)
+            .filter(|&id| !scene.material_of(id).is_delta())
+            .collect();
+        let mut rng = Rng::stream(9, 8, 7);
+        let (mut lanes, mut kept, mut scalar, mut glossy_seen) = (0, 0, 0, 0);
+        for round in 0..4000 {
+            let cfg = BdptConfig {
+                max_depth: 6,
+                light_only: round % 5 == 4,
+                mis: [MisMode::Power, MisMode::Balance, MisMode::Uniform][round % 3],
+                ..BdptConfig::default()
+            };
+            let vertices: Vec<LightVertex> = (0..LANES)
+                .map(|_| {
+                    let eye = cam.eye.as_vec3();
+                    // Mostly in the box in front of the eye; now and then near it, on
+                    // either side of the near plane or behind the eye.
+                    let x = if rng.f32() < 0.9 {
+                        Vec3::new(
+                            rng.f32() * 2.0 - 1.0,
+                            rng.f32() * 2.0,
+                            rng.f32() * 2.0 - 1.0,
+                        )
+                    } else {
+                        eye + Vec3::new(rng.f32() - 0.5, rng.f32() - 0.5, rng.f32() * 2.0 - 1.5)
+                    };
+                    let n = uniform_sphere([rng.f32(), rng.f32()]);
+                    let mut wi = uniform_sphere([rng.f32(), rng.f32()]);
+                    if rng.f32() < 0.8 && (wi.dot(n) < 0.0) != ((eye - x).dot(n) < 0.0) {
+                        wi = -wi;
+                    }
+                    LightVertex {
+                        slot: 0,
+                        x,
+                        n,
+                        err: 1e-6 * rng.f32(),
+                        wi,
+                        beta: Vec3::new(rng.f32(), rng.f32(), rng.f32()) * 20.0,
+                        prim: prims
+                            [((rng.f32() * prims.len() as f32) as usize).min(prims.len() - 1)],
+                        mis: SubpathMis {
+                            dvcm: (rng.f32() as f64 * 30.0 - 15.0).exp(),
+                            dvc: (rng.f32() as f64 * 30.0 - 15.0).exp(),
+                        },
+                        depth: 1 + (rng.f32() * 6.0) as u32,
+                    }
+                })
+                .collect();
+            let mut blocks = [LightBlock::default(); 2];
+            for (l, y) in vertices.iter().enumerate() {
+                blocks[l / HALF].set(
+                    l % HALF,
+                    cfg.mis,
+                    cfg.sampling,
+                    &y.end(&scene),
+                    y.depth as i32,
+                );
+            }
+            let got = join::splat8(cfg.mis, !cfg.light_only, &eye, &blocks[0], &blocks[1]);
+            for (l, y) in vertices.iter().enumerate() {
+                let (block, bit) = (&blocks[l / HALF], 1 << (l % HALF));
+                let glossy = matches!(scene.material_of(y.prim), Material::Glossy { .. });
+                glossy_seen += usize::from(glossy);
+                assert_eq!(block.scalar & bit != 0, glossy, "round {round} lane {l}");
+                if block.lanes & bit == 0 {
+                    scalar += usize::from(glossy);
+                    continue;
+                }
+                lanes += 1;
+                let want = splat_one(&scene, &cfg, area, y);
+                // Too deep a vertex is masked by the caller, not by the lanes.
+                let want = want.filter(|_| y.depth < cfg.max_depth);
+                let got_lane = (got.bits & (1 << l) != 0 && y.depth < cfg.max_depth).then(|| {
+                    let v = |c: usize| got.value[c].as_array()[l];
+                    (
+                        got.rays.lane(l),
+                        got.pixel[l],
+                        Vec3::new(v(0), v(1), v(2)),
+                        got.weight.as_array()[l],
+                    )
+                });
+                let bits = |r: &Ray, pixel: u32, value: Vec3, w: f32| {
+                    let v = |v: Vec3| v.to_array().map(f32::to_bits);
+                    (
+                        v(r.origin),
+                        v(r.dir),
+                        r.tmax.to_bits(),
+                        pixel,
+                        v(value),
+                        w.to_bits(),
+                    )
+                };
+                assert_eq!(
+                    got_lane.map(|(r, px, v, w)| bits(&r, px, v, w)),
+                    want.as_ref()
+                        .map(|(r, p)| bits(r, p.target, p.value, p.weight)),
+                    "round {round} lane {l} {:?}",
+                    cfg.mis
+                );
+                kept += usize::from(want.is_some());
+            }
+        }
+        assert!(lanes > 10_000, "only {lanes} lane splats");
+        assert!(kept > 3_000, "only {kept} lane splats reached a pixel");
+        assert!(
+            scalar > 1_000 && scalar == glossy_seen,
+            "{scalar} of {glossy_seen} glossy"
+        );
+    }
+}
