@@ -118,12 +118,8 @@ struct CameraJoin {
     first: u32,
     block: u32,
     count: u32,
-    /// For the joins [`join::join`] takes.
-    x: Vec3,
-    n: Vec3,
+    /// With `end`, for the joins [`join::join`] takes.
     wo: Vec3,
-    err: f32,
-    beta: Vec3,
     mis: SubpathMis,
     prim: u32,
 }
@@ -131,15 +127,8 @@ struct CameraJoin {
 impl CameraJoin {
     #[inline(always)]
     fn end<'a>(&self, scene: &'a Scene) -> End<'a> {
-        End {
-            mat: scene.material_of(self.prim),
-            x: self.x,
-            n: self.n,
-            w: self.wo,
-            err: self.err,
-            beta: self.beta,
-            mis: self.mis,
-        }
+        self.end
+            .end(scene.material_of(self.prim), self.wo, self.mis)
     }
 }
 
@@ -1415,11 +1404,7 @@ fn camera_step(
                 first: join_to.first,
                 block: join_to.block.unwrap_or(0),
                 count: count as u32,
-                x: s.x,
-                n: s.n,
                 wo,
-                err: s.err,
-                beta: p.beta,
                 mis: p.mis,
                 prim: hit.prim,
             }),

@@ -143,6 +143,21 @@ pub(super) enum Prepared {
 }
 
 impl CameraEnd {
+    /// The vertex as an [`End`] again, with its material, direction `w` toward the
+    /// previous vertex and MIS state.
+    #[inline(always)]
+    pub(super) fn end<'a>(&self, mat: &'a Material, w: Vec3, mis: SubpathMis) -> End<'a> {
+        End {
+            mat,
+            x: self.x,
+            n: self.n,
+            w,
+            err: self.err,
+            beta: self.beta,
+            mis,
+        }
+    }
+
     #[inline(always)]
     pub(super) fn prepare(m: MisMode, sampling: Sampling, z: &End) -> Prepared {
         match lane_bsdf(z.mat, sampling, z.w, z.n) {
