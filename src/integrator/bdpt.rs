@@ -1446,7 +1446,7 @@ mod tests {
     /// glossy vertices. Random vertices on every primitive of cornell.toml (diffuse, black,
     /// glossy), most in view and facing the eye, some behind it, off the image or too deep.
     #[test]
-    fn lane_splats_match_scalar_bit_for_bit() {
+    fn eight_lane_splats_match_scalar_bit_for_bit() {
         let path = concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/cornell.toml");
         // With a near plane, so that shadow rays toward the eye stop short of it.
         let src = std::fs::read_to_string(path)

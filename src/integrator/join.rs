@@ -600,7 +600,7 @@ mod tests {
     /// join nothing (black, lit from behind) exactly where `join` says so; on random pairs
     /// near and far, facing toward and away, for every MIS mode.
     #[test]
-    fn lane_joins_match_scalar_bit_for_bit() {
+    fn eight_lane_joins_match_scalar_bit_for_bit() {
         let mats = [
             Material::Diffuse {
                 albedo: Vec3::new(0.7, 0.2, 0.05),
