@@ -97,6 +97,19 @@ pub fn first_lanes(n: usize) -> f32x8 {
 }
 
 impl Ray8 {
+    /// No ray in any lane.
+    pub const EMPTY: Ray8 = Ray8 {
+        ox: f32x8::ZERO,
+        oy: f32x8::ZERO,
+        oz: f32x8::ZERO,
+        dx: f32x8::ZERO,
+        dy: f32x8::ZERO,
+        dz: f32x8::ZERO,
+        tmin: f32x8::ZERO,
+        tmax: f32x8::ZERO,
+        active: f32x8::ZERO,
+    };
+
     /// Packs up to eight rays; missing lanes are inactive.
     ///
     /// # Panics
@@ -296,18 +309,7 @@ impl RayBatch {
     pub fn push(&mut self, r: Ray) {
         let l = self.len % LANES;
         if l == 0 {
-            let z = f32x8::ZERO;
-            self.packets.push(Ray8 {
-                ox: z,
-                oy: z,
-                oz: z,
-                dx: z,
-                dy: z,
-                dz: z,
-                tmin: z,
-                tmax: z,
-                active: z,
-            });
+            self.packets.push(Ray8::EMPTY);
         }
         let p = self.packets.last_mut().expect("pushed above");
         let v = [
@@ -338,19 +340,7 @@ impl RayBatch {
     #[inline]
     pub fn push_lanes(&mut self, rays: &Ray8, keep: u32) {
         let (k, a) = Appender::new(&mut self.len, keep);
-        let z = f32x8::ZERO;
-        let empty = Ray8 {
-            ox: z,
-            oy: z,
-            oz: z,
-            dx: z,
-            dy: z,
-            dz: z,
-            tmin: z,
-            tmax: z,
-            active: z,
-        };
-        self.packets.resize(k + 2, empty);
+        self.packets.resize(k + 2, Ray8::EMPTY);
         let [cur, next] = &mut self.packets[k..k + 2] else {
             unreachable!("resized above")
         };

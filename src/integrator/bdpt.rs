@@ -724,19 +724,7 @@ fn splat_to_camera(
         }
         return;
     }
-    let (px_per_x, px_per_y) = cam.px_per();
-    let eye = join::Eye {
-        eye: cam.eye,
-        forward: cam.forward,
-        right: cam.right,
-        up: cam.up,
-        px_per_x,
-        px_per_y,
-        width: cam.width,
-        height: cam.height,
-        near: cam.near,
-        area,
-    };
+    let eye = join::Eye::of(cam);
     for chunk in vertices.chunks(LANES) {
         let mut blocks = [LightBlock::default(); 2];
         let mut usable = 0u32;
@@ -1457,19 +1445,7 @@ mod tests {
             .with_size(64, 48);
         let cam = &scene.camera;
         let area = cam.image_plane_area() as f32;
-        let (px_per_x, px_per_y) = cam.px_per();
-        let eye = join::Eye {
-            eye: cam.eye,
-            forward: cam.forward,
-            right: cam.right,
-            up: cam.up,
-            px_per_x,
-            px_per_y,
-            width: cam.width,
-            height: cam.height,
-            near: cam.near,
-            area,
-        };
+        let eye = join::Eye::of(cam);
         // Light subpaths store no vertex on a mirror.
         let prims: Vec<u32> = (0..(scene.geometry.spheres.len() + scene.geometry.planes.len())
             as u32)

@@ -22,6 +22,7 @@ use wide::{f32x8, f64x4, i32x8};
 
 use super::mis::{self, MisMode, SubpathMis};
 use super::shadow_ray;
+use crate::camera::Camera;
 use crate::material::{Material, Sampling, facing};
 use crate::sampling::INV_PI;
 
@@ -266,6 +267,24 @@ pub(super) struct Eye {
     pub area: f32,
 }
 
+impl Eye {
+    pub(super) fn of(cam: &Camera) -> Eye {
+        let (px_per_x, px_per_y) = cam.px_per();
+        Eye {
+            eye: cam.eye,
+            forward: cam.forward,
+            right: cam.right,
+            up: cam.up,
+            px_per_x,
+            px_per_y,
+            width: cam.width,
+            height: cam.height,
+            near: cam.near,
+            area: cam.image_plane_area() as f32,
+        }
+    }
+}
+
 /// The camera splats of one [`splat8`] batch: lane `l` adds to `pixel[l]` if bit `l` of
 /// `bits` is set.
 pub(super) struct Splat8 {
@@ -357,12 +376,7 @@ pub(super) fn splat8(
     ];
     let (yx, yn, ynf) = (cat3(&ya.x, &yb.x), cat3(&ya.n, &yb.n), cat3(&ya.nf, &yb.nf));
     let err = cat(&ya.err, &yb.err);
-    let side = dot8(to_eye, yn).simd_ge(zero).select(err, -err);
-    let o = [
-        yx[0] + yn[0] * side,
-        yx[1] + yn[1] * side,
-        yx[2] + yn[2] * side,
-    ];
+    let o = offset(yx, yn, dot8(to_eye, yn).simd_ge(zero).select(err, -err));
     let tmax = narrow(tmax64[0], tmax64[1]) - err;
     let dist2 = narrow(d2s[0], d2s[1]);
     let cos_cam = narrow(cos64[0], cos64[1]);
@@ -394,9 +408,7 @@ pub(super) fn splat8(
     let s = cos_y / (dist2 * area * cos3) * w8;
     let (ybeta, yf) = (cat3(&ya.beta, &yb.beta), cat3(&ya.f, &yb.f));
     let value: [f32x8; 3] = std::array::from_fn(|c| ybeta[c] * yf[c] * s);
-    let m1 = value[0].simd_gt(value[1]).select(value[0], value[1]);
-    let m2 = m1.simd_gt(value[2]).select(m1, value[2]);
-    let ok = !cos_i.simd_le(zero) & tmax.simd_gt(zero) & m2.simd_gt(zero);
+    let ok = !cos_i.simd_le(zero) & tmax.simd_gt(zero) & max_element8(value).simd_gt(zero);
     let (px, py) = (
         [pxs[0].to_array(), pxs[1].to_array()],
         [pys[0].to_array(), pys[1].to_array()],
@@ -458,6 +470,26 @@ fn cat3(a: &[[f32; HALF]; 3], b: &[[f32; HALF]; 3]) -> [f32x8; 3] {
     [cat(&a[0], &b[0]), cat(&a[1], &b[1]), cat(&a[2], &b[2])]
 }
 
+/// `a − b` of lane vectors.
+#[inline(always)]
+fn sub3(a: [f32x8; 3], b: [f32x8; 3]) -> [f32x8; 3] {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+
+/// `x + n·s` of lane vectors (a point pushed off its surface by `s` along `n`).
+#[inline(always)]
+fn offset(x: [f32x8; 3], n: [f32x8; 3], s: f32x8) -> [f32x8; 3] {
+    [x[0] + n[0] * s, x[1] + n[1] * s, x[2] + n[2] * s]
+}
+
+/// `Vec3::max_element` of lane vectors: `max(max(x, y), z)` with
+/// `max(a, b) = if a > b { a } else { b }`.
+#[inline(always)]
+fn max_element8(v: [f32x8; 3]) -> f32x8 {
+    let m = v[0].simd_gt(v[1]).select(v[0], v[1]);
+    m.simd_gt(v[2]).select(m, v[2])
+}
+
 /// `a·b` of lane vectors, in glam's order: `(x x' + y y') + z z'`.
 #[inline(always)]
 fn dot8(a: [f32x8; 3], b: [f32x8; 3]) -> f32x8 {
@@ -499,7 +531,7 @@ pub(super) fn join8(
     let zero = f32x8::ZERO;
     let (zx, zn, znf) = (pair3(za.x, zb.x), pair3(za.n, zb.n), pair3(za.nf, zb.nf));
     let (yx, yn, ynf) = (cat3(&ya.x, &yb.x), cat3(&ya.n, &yb.n), cat3(&ya.nf, &yb.nf));
-    let d = [yx[0] - zx[0], yx[1] - zx[1], yx[2] - zx[2]];
+    let d = sub3(yx, zx);
     let dist2 = dot8(d, d);
     let len = dist2.sqrt();
     let dir = [d[0] / len, d[1] / len, d[2] / len];
@@ -534,27 +566,14 @@ pub(super) fn join8(
     let (zbeta, zf) = (pair3(za.beta, zb.beta), pair3(za.f, zb.f));
     let (ybeta, yf) = (cat3(&ya.beta, &yb.beta), cat3(&ya.f, &yb.f));
     let value: [f32x8; 3] = std::array::from_fn(|c| zbeta[c] * zf[c] * yf[c] * ybeta[c] * s);
-    // Vec3::max_element: max(max(x, y), z) with max(a, b) = if a > b { a } else { b }.
-    let m1 = value[0].simd_gt(value[1]).select(value[0], value[1]);
-    let m2 = m1.simd_gt(value[2]).select(m1, value[2]);
-    let ok = ok & m2.simd_gt(zero);
+    let ok = ok & max_element8(value).simd_gt(zero);
     // join_ray, then shadow_ray with err_y = 0.
     let ey = cat(&ya.err, &yb.err);
-    let side_y = dot8(d, yn).simd_le(zero).select(ey, -ey);
-    let y_off = [
-        yx[0] + yn[0] * side_y,
-        yx[1] + yn[1] * side_y,
-        yx[2] + yn[2] * side_y,
-    ];
-    let to = [y_off[0] - zx[0], y_off[1] - zx[1], y_off[2] - zx[2]];
+    let y_off = offset(yx, yn, dot8(d, yn).simd_le(zero).select(ey, -ey));
+    let to = sub3(y_off, zx);
     let ez = pair(za.err, zb.err);
-    let side_z = dot8(to, zn).simd_ge(zero).select(ez, -ez);
-    let o = [
-        zx[0] + zn[0] * side_z,
-        zx[1] + zn[1] * side_z,
-        zx[2] + zn[2] * side_z,
-    ];
-    let dd = [y_off[0] - o[0], y_off[1] - o[1], y_off[2] - o[2]];
+    let o = offset(zx, zn, dot8(to, zn).simd_ge(zero).select(ez, -ez));
+    let dd = sub3(y_off, o);
     let dist = dot8(dd, dd).sqrt();
     let tmax = dist - zero;
     let ok = ok & tmax.simd_gt(zero);
