@@ -178,6 +178,8 @@ pub fn render_observed(
     let cpu0 = process_cpu_seconds();
     let mut spp = 0u32;
     let mut interrupted = false;
+    // One result buffer per tile, reused by every pass.
+    let mut results: Vec<TileSamples> = tiles.iter().map(|_| TileSamples::default()).collect();
     loop {
         let n = match job.budget {
             Budget::Spp(target) => per_pass.min(target - spp),
@@ -203,34 +205,39 @@ pub fn render_observed(
         if n == 0 {
             break;
         }
-        let results: Vec<Option<TileSamples>> = pool.install(|| {
+        let completed: Vec<bool> = pool.install(|| {
             tiles
                 .par_iter()
-                .map(|&t| {
+                .zip(results.par_iter_mut())
+                .map(|(&t, out)| {
                     let tr = tracer.as_ref();
                     let r = match job.method {
                         Method::Pt => {
-                            pt::render_tile(scene, tr, &job.pt, t, spp, n, job.seed, stop)
+                            pt::render_tile(scene, tr, &job.pt, t, spp, n, job.seed, stop, out)
                         }
                         Method::Lt | Method::Bdpt => {
-                            bdpt::render_tile(scene, tr, &bcfg, t, spp, n, job.seed, stop)
+                            bdpt::render_tile(scene, tr, &bcfg, t, spp, n, job.seed, stop, out)
                         }
                     };
                     if r.is_some() {
                         let d = done.fetch_add((t.w * t.h * n) as u64, Ordering::Relaxed);
                         progress(d + (t.w * t.h * n) as u64, total);
                     }
-                    r
+                    r.is_some()
                 })
                 .collect()
         });
-        let finished: Vec<&TileSamples> = results.iter().flatten().collect();
+        let finished: Vec<&TileSamples> = results
+            .iter()
+            .zip(&completed)
+            .filter_map(|(r, &c)| c.then_some(r))
+            .collect();
         pool.install(|| film.add_tiles(&finished, TILE));
         for r in &finished {
             film.add_splats(r);
             rays.add(&r.rays);
         }
-        if results.iter().any(Option::is_none) {
+        if completed.iter().any(|&c| !c) {
             interrupted = true;
             break;
         }

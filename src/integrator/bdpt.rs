@@ -387,8 +387,8 @@ fn see(scene: &Scene, x: Vec3, n: Vec3, err: f32) -> Option<CameraHit> {
     })
 }
 
-/// Renders samples `first .. first + n` of every pixel of `tile` by light tracing or BDPT.
-/// `None` if `stop` was raised.
+/// Renders samples `first .. first + n` of every pixel of `tile` by light tracing or BDPT
+/// into `out` (reset first). `None` if `stop` was raised.
 #[allow(clippy::too_many_arguments)]
 pub fn render_tile(
     scene: &Scene,
@@ -399,7 +399,8 @@ pub fn render_tile(
     n: u32,
     seed: u64,
     stop: &AtomicBool,
-) -> Option<TileSamples> {
+    out: &mut TileSamples,
+) -> Option<()> {
     SCRATCH.with(|sc| {
         render_tile_in(
             scene,
@@ -411,6 +412,7 @@ pub fn render_tile(
             seed,
             stop,
             &mut sc.borrow_mut(),
+            out,
         )
     })
 }
@@ -426,19 +428,14 @@ fn render_tile_in(
     seed: u64,
     stop: &AtomicBool,
     sc: &mut Scratch,
-) -> Option<TileSamples> {
+    out: &mut TileSamples,
+) -> Option<()> {
     let width = scene.camera.width;
     let slots = (tile.w * tile.h * n) as usize;
-    let mut out = TileSamples {
-        tile,
-        first,
-        n,
-        values: vec![Vec3::ZERO; slots],
-        light_paths: slots as u64,
-        ..TileSamples::default()
-    };
+    out.reset(tile, first, n);
+    out.light_paths = slots as u64;
     if scene.lights.is_empty() && cfg.light_only {
-        return Some(out);
+        return Some(());
     }
     let Scratch {
         coords,
@@ -469,7 +466,7 @@ fn render_tile_in(
             cfg,
             coords,
             seed,
-            &mut out,
+            out,
             stop,
             stored,
             light_paths,
@@ -522,13 +519,13 @@ fn render_tile_in(
             starts,
             blocks,
             block_starts,
-            &mut out,
+            out,
             stop,
             camera_paths,
             wave,
         )?;
     }
-    Some(out)
+    Some(())
 }
 
 /// Traces the shadow rays of a wave and adds the unblocked contributions.

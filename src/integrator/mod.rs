@@ -124,6 +124,24 @@ pub struct TileSamples {
     pub records: Vec<StrategyRecord>,
 }
 
+impl TileSamples {
+    /// Empties `self` for samples `first .. first + n` of `tile`, keeping its buffers: a
+    /// render reuses one per tile from pass to pass, so a pass neither allocates nor
+    /// page-faults its results' memory afresh.
+    pub fn reset(&mut self, tile: Tile, first: u32, n: u32) {
+        self.tile = tile;
+        self.first = first;
+        self.n = n;
+        self.values.clear();
+        self.values
+            .resize((tile.w * tile.h * n) as usize, Vec3::ZERO);
+        self.rays = RayCounts::default();
+        self.splats.clear();
+        self.light_paths = 0;
+        self.records.clear();
+    }
+}
+
 /// Integration method.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
 #[serde(rename_all = "lowercase")]

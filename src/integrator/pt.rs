@@ -97,8 +97,9 @@ struct Pending {
     value: Vec3,
 }
 
-/// Renders samples `first .. first + n` of every pixel of `tile`. Returns `None` if `stop`
-/// was raised (checked between waves); the samples of an unfinished tile are discarded.
+/// Renders samples `first .. first + n` of every pixel of `tile` into `out` (reset first).
+/// Returns `None` if `stop` was raised (checked between waves); the samples of an
+/// unfinished tile are to be discarded.
 #[allow(clippy::too_many_arguments)]
 pub fn render_tile(
     scene: &Scene,
@@ -109,7 +110,8 @@ pub fn render_tile(
     n: u32,
     seed: u64,
     stop: &AtomicBool,
-) -> Option<TileSamples> {
+    out: &mut TileSamples,
+) -> Option<()> {
     SCRATCH.with(|sc| {
         render_tile_in(
             scene,
@@ -121,6 +123,7 @@ pub fn render_tile(
             seed,
             stop,
             &mut sc.borrow_mut(),
+            out,
         )
     })
 }
@@ -158,10 +161,10 @@ fn render_tile_in(
     seed: u64,
     stop: &AtomicBool,
     sc: &mut Scratch,
-) -> Option<TileSamples> {
+    out: &mut TileSamples,
+) -> Option<()> {
     let width = scene.camera.width;
-    let count = (tile.w * tile.h * n) as usize;
-    let mut values = vec![Vec3::ZERO; count];
+    out.reset(tile, first, n);
     sc.paths.clear();
     sc.rays.clear();
     let (paths, rays) = (&mut sc.paths, &mut sc.rays);
@@ -191,15 +194,9 @@ fn render_tile_in(
         camera: rays.len() as u64,
         ..Default::default()
     };
-    trace(scene, tracer, cfg, sc, &mut values, &mut counts, stop)?;
-    Some(TileSamples {
-        tile,
-        first,
-        n,
-        values,
-        rays: counts,
-        ..TileSamples::default()
-    })
+    trace(scene, tracer, cfg, sc, &mut out.values, &mut counts, stop)?;
+    out.rays = counts;
+    Some(())
 }
 
 #[allow(clippy::too_many_arguments)]
