@@ -14,6 +14,9 @@ use wide::{f32x8, f64x4};
 use crate::sampling::one_minus_cos_cone;
 use crate::scene::SphereObj;
 
+/// Lanes of an `f64x4` half of [`Lights::sample8`].
+const HALF4: usize = 4;
+
 /// Lanes `h .. h + 4` of a per-lane value, as `f64x4`.
 #[inline(always)]
 fn lanes4(h: usize, f: impl Fn(usize) -> f64) -> f64x4 {
@@ -344,15 +347,22 @@ impl Lights {
         cp8: &[f32; 8],
     ) -> Cone4 {
         let light = |i: usize| &self.list[js[i]];
+        // One light for all four lanes (always, with one light in the scene): its fields
+        // broadcast instead of gathered lane by lane.
+        let same = js[h + 1..h + HALF4].iter().all(|&j| j == js[h]);
+        let field = |f: fn(&SphereLight) -> f64| {
+            if same {
+                f64x4::splat(f(light(h)))
+            } else {
+                lanes4(h, |i| f(light(i)))
+            }
+        };
         let (cx, cy, cz) = (
-            lanes4(h, |i| light(i).centre.x),
-            lanes4(h, |i| light(i).centre.y),
-            lanes4(h, |i| light(i).centre.z),
+            field(|l| l.centre.x),
+            field(|l| l.centre.y),
+            field(|l| l.centre.z),
         );
-        let (r, inv_r) = (
-            lanes4(h, |i| light(i).radius),
-            lanes4(h, |i| light(i).inv_radius),
-        );
+        let (r, inv_r) = (field(|l| l.radius), field(|l| l.inv_radius));
         let (xx, xy, xz) = (
             lanes4(h, |i| xs[i].x as f64),
             lanes4(h, |i| xs[i].y as f64),
@@ -468,7 +478,15 @@ mod tests {
         let mut rng = Rng::stream(11, 2, 3);
         let (mut some, mut inside) = (0, 0);
         for round in 0..50_000 {
-            let js: [usize; 8] = std::array::from_fn(|_| (rng.f32() * 4.0) as usize);
+            // Every fourth batch samples one light in all lanes (its fields broadcast).
+            let one = (rng.f32() * 4.0) as usize;
+            let js: [usize; 8] = std::array::from_fn(|_| {
+                if round % 4 == 0 {
+                    one
+                } else {
+                    (rng.f32() * 4.0) as usize
+                }
+            });
             let xs: [Vec3; 8] = std::array::from_fn(|l| {
                 let light = &lights.list[js[l]];
                 let dir = crate::sampling::uniform_sphere([rng.f32(), rng.f32()]).as_dvec3();
