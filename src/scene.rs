@@ -738,6 +738,10 @@ pub struct Surface {
 /// for the rounding of the offset itself.
 const OFFSET_ULPS: f32 = 8.0;
 
+/// The relative offset bound, `OFFSET_ULPS` ulps of 1 (what [`Scene::surface`] and
+/// [`Scene::light_point_err`] multiply a point's scale by).
+pub(crate) const OFFSET_EPS: f32 = f32::EPSILON * OFFSET_ULPS;
+
 #[inline]
 fn max_abs(v: Vec3) -> f32 {
     v.abs().max_element()
@@ -752,7 +756,7 @@ impl Scene {
     /// by larger light-sampling code) they became calls and PT on smallpt lost 30 %.
     #[inline(always)]
     pub fn surface(&self, id: u32, o: Vec3, d: Vec3, t: f32) -> Surface {
-        let eps = f32::EPSILON * OFFSET_ULPS;
+        let eps = OFFSET_EPS;
         let spheres = &self.geometry.spheres;
         match self.geometry.prim(id) {
             Prim::Sphere(i) => {
@@ -800,7 +804,7 @@ impl Scene {
             }
             neumann_kernels::Anchor::Surface => max_abs(y) + max_abs(y - a),
         };
-        f32::EPSILON * OFFSET_ULPS * scale
+        OFFSET_EPS * scale
     }
 
     /// Material of primitive `id`.

@@ -29,6 +29,7 @@ use glam::Vec3;
 use neumann_kernels::wide::{bytemuck, f32x8, i32x8};
 use neumann_kernels::{Appender, Hit, LANES, Ray, RayBatch};
 
+use super::emit::{self, Draws8, EmitLight};
 use super::join::{self, CameraEnd, End, HALF, Joined, LightBlock, Prepared};
 use super::mis::{self, MisMode, SubpathMis};
 use super::{
@@ -484,8 +485,11 @@ fn render_tile_in(
         for i in 0..slots {
             starts[i + 1] += starts[i];
         }
-        vertices.clear();
-        vertices.extend_from_slice(stored);
+        // Every element is overwritten below (the sort is a permutation), so only the
+        // length matters: elements kept from the previous tile are not copied again.
+        vertices.truncate(stored.len());
+        let kept = vertices.len();
+        vertices.extend_from_slice(&stored[kept..]);
         cursor.clear();
         cursor.extend_from_slice(&starts[..slots]);
         for v in stored.iter() {
@@ -585,10 +589,6 @@ fn trace_light(
     paths: &mut Vec<LightPath>,
     wave: &mut Wave,
 ) -> Option<()> {
-    let lights = &scene.lights;
-    let m = cfg.mis;
-    let area = scene.camera.image_plane_area() as f32;
-    let weighted = !cfg.light_only;
     let lanes = tracer.shade_in_lanes();
     paths.clear();
     wave.clear();
@@ -602,7 +602,64 @@ fn trace_light(
         blocked,
         ..
     } = wave;
-    // Emission.
+    // Emission: on the packet backend eight starts at a time in lanes, bit for bit the
+    // same as one at a time.
+    if lanes {
+        emit_in_lanes(scene, cfg, coords, seed, paths, rays, shadow, pending);
+    } else {
+        emit_one_at_a_time(scene, cfg, coords, seed, paths, rays, shadow, pending);
+    }
+    out.rays.light += rays.len() as u64;
+    resolve(tracer, shadow, pending, blocked, out, cfg.record_strategies);
+    while !paths.is_empty() {
+        if stop.load(Ordering::Relaxed) {
+            return None;
+        }
+        hits.clear();
+        hits.resize(rays.len(), Hit::none(0.0));
+        tracer.intersect(rays, hits);
+        shadow.clear();
+        pending.clear();
+        alive.clear();
+        next_rays.clear();
+        let wave_start = vertices.len();
+        for (i, p) in paths.iter_mut().enumerate() {
+            let next = light_step(scene, cfg, p, rays, hits[i], i, vertices);
+            alive.push(next.is_some());
+            if let Some(r) = next {
+                next_rays.push(r);
+            }
+        }
+        splat_to_camera(scene, cfg, lanes, &vertices[wave_start..], shadow, pending);
+        if cfg.light_only {
+            vertices.clear(); // light tracing joins nothing to them
+        }
+        retain_flagged(paths, alive);
+        resolve(tracer, shadow, pending, blocked, out, cfg.record_strategies);
+        std::mem::swap(rays, next_rays);
+        out.rays.light += rays.len() as u64;
+    }
+    Some(())
+}
+
+/// The starts of the light subpaths of `coords`, one at a time: a uniform point on the
+/// chosen light, a cosine-distributed direction from the chosen face, the point seen by the
+/// camera (strategy (1, 1), queued for its shadow ray) and the first ray with its path.
+#[allow(clippy::too_many_arguments)]
+fn emit_one_at_a_time(
+    scene: &Scene,
+    cfg: &BdptConfig,
+    coords: &[(u64, u64, u32, u32)],
+    seed: u64,
+    paths: &mut Vec<LightPath>,
+    rays: &mut RayBatch,
+    shadow: &mut RayBatch,
+    pending: &mut PendingBatch,
+) {
+    let lights = &scene.lights;
+    let m = cfg.mis;
+    let area = scene.camera.image_plane_area() as f32;
+    let weighted = !cfg.light_only;
     for (slot, &(pixel, sample, _, _)) in coords.iter().enumerate() {
         let mut rng = Rng::stream(seed ^ LIGHT_STREAM, pixel, sample);
         let j = lights.choose(rng.f32());
@@ -665,37 +722,80 @@ fn trace_light(
             emission_pdf_w,
         });
     }
-    out.rays.light += rays.len() as u64;
-    resolve(tracer, shadow, pending, blocked, out, cfg.record_strategies);
-    while !paths.is_empty() {
-        if stop.load(Ordering::Relaxed) {
-            return None;
-        }
-        hits.clear();
-        hits.resize(rays.len(), Hit::none(0.0));
-        tracer.intersect(rays, hits);
-        shadow.clear();
-        pending.clear();
-        alive.clear();
-        next_rays.clear();
-        let wave_start = vertices.len();
-        for (i, p) in paths.iter_mut().enumerate() {
-            let next = light_step(scene, cfg, p, rays, hits[i], i, vertices);
-            alive.push(next.is_some());
-            if let Some(r) = next {
-                next_rays.push(r);
+}
+
+/// The starts of the light subpaths of `coords`, eight at a time in SIMD lanes
+/// ([`emit::emit8`]): what [`emit_one_at_a_time`] does, bit for bit and in the same order
+/// (the random numbers drawn from each sample's stream as there).
+#[allow(clippy::too_many_arguments)]
+fn emit_in_lanes(
+    scene: &Scene,
+    cfg: &BdptConfig,
+    coords: &[(u64, u64, u32, u32)],
+    seed: u64,
+    paths: &mut Vec<LightPath>,
+    rays: &mut RayBatch,
+    shadow: &mut RayBatch,
+    pending: &mut PendingBatch,
+) {
+    let lights = &scene.lights;
+    let all = EmitLight::all(scene);
+    let eye = join::Eye::of(&scene.camera);
+    let strategy = f32x8::splat(f32::from_bits(strategy_index(1, 1) as u32));
+    for (c, chunk) in coords.chunks(LANES).enumerate() {
+        let mut d = Draws8::default();
+        let mut rngs: [Option<Rng>; LANES] = Default::default();
+        for (l, &(pixel, sample, _, _)) in chunk.iter().enumerate() {
+            let mut rng = Rng::stream(seed ^ LIGHT_STREAM, pixel, sample);
+            let j = lights.choose(rng.f32());
+            d.light[l] = j;
+            d.point[l] = [rng.f32(), rng.f32()];
+            if rng.f32() < 0.5 && !lights.outward_only[j] {
+                d.inward |= 1 << l;
             }
+            d.dir[l] = [rng.f32(), rng.f32()];
+            rngs[l] = Some(rng);
         }
-        splat_to_camera(scene, cfg, lanes, &vertices[wave_start..], shadow, pending);
-        if cfg.light_only {
-            vertices.clear(); // light tracing joins nothing to them
+        // Lanes past the end start from the first lane's light (and are dropped).
+        for l in chunk.len()..LANES {
+            d.light[l] = d.light[0];
         }
-        retain_flagged(paths, alive);
-        resolve(tracer, shadow, pending, blocked, out, cfg.record_strategies);
-        std::mem::swap(rays, next_rays);
-        out.rays.light += rays.len() as u64;
+        let e = emit::emit8(cfg.mis, !cfg.light_only, &eye, &all, &d);
+        let valid = e.valid & ((1 << chunk.len()) - 1);
+        if cfg.max_depth >= 1 {
+            let keep = e.splat & valid;
+            let target = bytemuck::cast::<[u32; LANES], f32x8>(e.pixel);
+            shadow.push_lanes(&e.splat_rays, keep);
+            pending.push_lanes(target, true, e.value, e.weight, strategy, keep);
+        }
+        if cfg.max_depth < 2 {
+            continue;
+        }
+        rays.push_lanes(&e.rays, valid);
+        let (y0, beta) = (e.y0.map(|v| v.to_array()), e.beta.map(|v| v.to_array()));
+        let (cos_y0, pdf_w, rr) = (
+            e.cos_y0.to_array(),
+            e.emission_pdf_w.to_array(),
+            e.rr_scale.to_array(),
+        );
+        let mut live = valid;
+        while live != 0 {
+            let l = live.trailing_zeros() as usize;
+            live &= live - 1;
+            paths.push(LightPath {
+                slot: (c * LANES + l) as u32,
+                rng: rngs[l].take().expect("drawn above"),
+                beta: Vec3::new(beta[0][l], beta[1][l], beta[2][l]),
+                rr_scale: rr[l],
+                depth: 0,
+                mis: SubpathMis::default(),
+                light: d.light[l],
+                y0: Vec3::new(y0[0][l], y0[1][l], y0[2][l]),
+                cos_y0: cos_y0[l],
+                emission_pdf_w: pdf_w[l],
+            });
+        }
     }
-    Some(())
 }
 
 /// Strategies (depth + 1, 1): a wave's new light vertices seen by the camera, queued for
@@ -1130,6 +1230,7 @@ fn push_join(
 /// for their shadow rays; a light vertex the lanes do not take through [`join::join`] in
 /// its place. Each slot's pending contributions stay in the order the scalar backend queues
 /// them, so both backends' images stay the same bit for bit.
+#[inline(never)]
 fn join_wave(
     scene: &Scene,
     cfg: &BdptConfig,
@@ -1552,6 +1653,139 @@ mod tests {
         assert!(
             scalar > 1_000 && scalar == glossy_seen,
             "{scalar} of {glossy_seen} glossy"
+        );
+    }
+
+    /// [`emit_in_lanes`] queues exactly what [`emit_one_at_a_time`] queues, bit for bit:
+    /// the paths (every field, and the streams' next numbers), their first rays, the (1, 1)
+    /// shadow rays and contributions, in the same order, for every MIS mode, light tracing,
+    /// short depths and a partial last batch. The scene has three lights: cornell.toml's,
+    /// a small glass one (lit from both faces), and a huge one anchored at its surface.
+    #[test]
+    fn lane_starts_match_one_at_a_time_bit_for_bit() {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/cornell.toml");
+        let src = std::fs::read_to_string(path)
+            .expect("cornell.toml")
+            .replace("fov = 38.0", "fov = 38.0\nnear = 0.5")
+            + "\n[materials.lens]\ntype = \"glass\"\nior = 1.5\n\n\
+               [[sphere]]\ncentre = [0.6, 1.5, 0.3]\nradius = 0.1\nmaterial = \"lens\"\n\
+               emission = [20.0, 16.0, 12.0]\n\n\
+               [[sphere]]\ncentre = [0.0, 100002.5, 0.0]\nradius = 100000.0\n\
+               material = \"lamp\"\nemission = [2e-11, 2e-11, 2e-11]\n";
+        let scene = Scene::parse(&src, "cornell.toml")
+            .expect("the scene parses")
+            .with_size(64, 48);
+        let lights = &scene.lights;
+        assert_eq!(lights.len(), 3);
+        assert!(!lights.outward_only[1], "the glass light emits inward too");
+        let huge = lights.list[2].sphere;
+        assert!(matches!(
+            scene.geometry.spheres.anchor(huge),
+            neumann_kernels::Anchor::Surface
+        ));
+        type Bits = Vec<u32>;
+        let v3 = |v: Vec3| v.to_array().map(f32::to_bits);
+        let ray = |r: Ray| {
+            [v3(r.origin), v3(r.dir)]
+                .concat()
+                .into_iter()
+                .chain([r.tmin.to_bits(), r.tmax.to_bits()])
+                .collect::<Bits>()
+        };
+        let path_bits = |p: &LightPath| -> Bits {
+            let mut rng = p.rng.clone();
+            let mut b = vec![p.slot, p.depth, p.light as u32, p.rr_scale.to_bits()];
+            b.extend(v3(p.beta));
+            b.extend(v3(p.y0));
+            b.extend([p.cos_y0.to_bits(), p.emission_pdf_w.to_bits()]);
+            b.extend([rng.f32().to_bits(), rng.f32().to_bits()]);
+            assert_eq!(p.mis, SubpathMis::default());
+            b
+        };
+        let pending_bits = |p: Pending| -> Bits {
+            let mut b = vec![p.target, p.splat as u32, p.weight.to_bits(), p.strategy];
+            b.extend(v3(p.value));
+            b
+        };
+        let run = |lanes: bool, cfg: &BdptConfig, coords: &[(u64, u64, u32, u32)], seed: u64| {
+            let (mut paths, mut rays, mut shadow, mut pending) = (
+                Vec::new(),
+                RayBatch::default(),
+                RayBatch::default(),
+                PendingBatch::default(),
+            );
+            let f = if lanes {
+                emit_in_lanes
+            } else {
+                emit_one_at_a_time
+            };
+            f(
+                &scene,
+                cfg,
+                coords,
+                seed,
+                &mut paths,
+                &mut rays,
+                &mut shadow,
+                &mut pending,
+            );
+            let rays: Vec<Bits> = (0..rays.len()).map(|i| ray(rays.get(i))).collect();
+            let shadow: Vec<Bits> = (0..shadow.len()).map(|i| ray(shadow.get(i))).collect();
+            let pending: Vec<Bits> = (0..pending.len)
+                .map(|i| pending_bits(pending.get(i)))
+                .collect();
+            (
+                paths.iter().map(path_bits).collect::<Vec<Bits>>(),
+                rays,
+                shadow,
+                pending,
+            )
+        };
+        let (mut starts, mut splats, mut light_counts) = (0, 0, [0usize; 3]);
+        for round in 0..60u64 {
+            let cfg = BdptConfig {
+                max_depth: [6, 6, 1, 2][round as usize % 4],
+                light_only: round % 5 == 4,
+                mis: [MisMode::Power, MisMode::Balance, MisMode::Uniform][round as usize % 3],
+                ..BdptConfig::default()
+            };
+            // A 9 × 7 block of pixels, 3 samples each: 189 starts, the last batch partial.
+            let coords: Vec<(u64, u64, u32, u32)> = (0..7u32)
+                .flat_map(|y| (0..9u32).map(move |x| (x, y)))
+                .flat_map(|(x, y)| {
+                    (0..3u64).map(move |k| ((y * 64 + x) as u64, k + 3 * round, x, y))
+                })
+                .collect();
+            let want = run(false, &cfg, &coords, round);
+            let got = run(true, &cfg, &coords, round);
+            assert_eq!(got, want, "round {round} {cfg:?}");
+            starts += want.0.len();
+            splats += want.3.len();
+            let (mut paths, mut rays, mut shadow, mut pending) = (
+                Vec::new(),
+                RayBatch::default(),
+                RayBatch::default(),
+                PendingBatch::default(),
+            );
+            emit_one_at_a_time(
+                &scene,
+                &cfg,
+                &coords,
+                round,
+                &mut paths,
+                &mut rays,
+                &mut shadow,
+                &mut pending,
+            );
+            for p in &paths {
+                light_counts[p.light] += 1;
+            }
+        }
+        assert!(starts > 4_000, "only {starts} starts");
+        assert!(splats > 4_000, "only {splats} (1, 1) splats");
+        assert!(
+            light_counts.iter().all(|&n| n > 100),
+            "lights started from: {light_counts:?}"
         );
     }
 }

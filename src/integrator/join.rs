@@ -315,12 +315,6 @@ fn narrow(lo: f64x4, hi: f64x4) -> f32x8 {
     }))
 }
 
-/// Lanes 0–3 of block `a`'s f32 field widened, or of `b` for `h = 1`.
-#[inline(always)]
-fn wide4(v: &[f32; HALF]) -> f64x4 {
-    f64x4::new([v[0] as f64, v[1] as f64, v[2] as f64, v[3] as f64])
-}
-
 /// The light vertices of `ya` (lanes 0–3) and `yb` (lanes 4–7) seen by the camera and
 /// splatted to the pixels they project to (strategies (s, 1), s >= 2): BDPT's `see` and
 /// `splat_to_camera` in SIMD lanes, bit for bit, for the lanes set in lanes
@@ -334,58 +328,13 @@ pub(super) fn splat8(
     yb: &LightBlock,
 ) -> Splat8 {
     let zero = f32x8::ZERO;
-    let (w, h) = (cam.width as f64, cam.height as f64);
-    let (hw, hh) = (f64x4::splat(0.5 * w), f64x4::splat(0.5 * h));
-    let sp = |v: DVec3| [f64x4::splat(v.x), f64x4::splat(v.y), f64x4::splat(v.z)];
-    let (eye, fw, rt, up) = (sp(cam.eye), sp(cam.forward), sp(cam.right), sp(cam.up));
-    let dot = |a: &[f64x4; 3], b: &[f64x4; 3]| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
-    let near = f64x4::splat(cam.near);
-    let z64 = f64x4::ZERO;
-    // See: the f64 projection, a half (four lanes) at a time.
-    let mut seen = [0u32; 2];
-    let mut to_eye64 = [[z64; 3]; 2];
-    let (mut d2s, mut cos64, mut tmax64, mut pxs, mut pys) =
-        ([z64; 2], [z64; 2], [z64; 2], [z64; 2], [z64; 2]);
-    for (k, y) in [ya, yb].into_iter().enumerate() {
-        let v = [
-            wide4(&y.x[0]) - eye[0],
-            wide4(&y.x[1]) - eye[1],
-            wide4(&y.x[2]) - eye[2],
-        ];
-        let depth = dot(&v, &fw);
-        let inv = f64x4::ONE / depth;
-        let px = dot(&v, &rt) * inv * f64x4::splat(cam.px_per_x) + hw;
-        let py = hh - dot(&v, &up) * inv * f64x4::splat(cam.px_per_y);
-        let ok = depth.simd_gt(z64)
-            & px.simd_ge(z64)
-            & py.simd_ge(z64)
-            & px.simd_lt(f64x4::splat(w))
-            & py.simd_lt(f64x4::splat(h))
-            & !depth.simd_le(near);
-        let d2 = dot(&v, &v);
-        let d = d2.sqrt();
-        let inv_d = f64x4::ONE / d;
-        // -v exactly (a zero keeps its sign flipped), then scaled.
-        let neg = f64x4::splat(-1.0);
-        to_eye64[k] = [v[0] * neg * inv_d, v[1] * neg * inv_d, v[2] * neg * inv_d];
-        tmax64[k] = d - near * d / depth;
-        d2s[k] = d2;
-        cos64[k] = depth * inv_d;
-        pxs[k] = px;
-        pys[k] = py;
-        seen[k] = ok.to_bitmask() << (k * HALF);
-    }
-    let to_eye = [
-        narrow(to_eye64[0][0], to_eye64[1][0]),
-        narrow(to_eye64[0][1], to_eye64[1][1]),
-        narrow(to_eye64[0][2], to_eye64[1][2]),
-    ];
     let (yx, yn, ynf) = (cat3(&ya.x, &yb.x), cat3(&ya.n, &yb.n), cat3(&ya.nf, &yb.nf));
+    let seen = see8(cam, yx);
+    let to_eye = seen.to_eye;
     let err = cat(&ya.err, &yb.err);
     let o = offset(yx, yn, dot8(to_eye, yn).simd_ge(zero).select(err, -err));
-    let tmax = narrow(tmax64[0], tmax64[1]) - err;
-    let dist2 = narrow(d2s[0], d2s[1]);
-    let cos_cam = narrow(cos64[0], cos64[1]);
+    let tmax = seen.tmax - err;
+    let (dist2, cos_cam) = (seen.dist2, seen.cos_cam);
     // Diffuse `eval_pdfs` toward the eye (cos_o > 0 and f != 0 hold in lanes).
     let cos_i = dot8(to_eye, ynf);
     let cos_y = dot8(to_eye, yn).abs();
@@ -415,16 +364,8 @@ pub(super) fn splat8(
     let (ybeta, yf) = (cat3(&ya.beta, &yb.beta), cat3(&ya.f, &yb.f));
     let value: [f32x8; 3] = std::array::from_fn(|c| ybeta[c] * yf[c] * s);
     let ok = !cos_i.simd_le(zero) & tmax.simd_gt(zero) & max_element8(value).simd_gt(zero);
-    let (px, py) = (
-        [pxs[0].to_array(), pxs[1].to_array()],
-        [pys[0].to_array(), pys[1].to_array()],
-    );
-    let pixel = std::array::from_fn(|l| {
-        let (x, y) = (px[l / HALF][l % HALF], py[l / HALF][l % HALF]);
-        (y as u32).min(cam.height - 1) * cam.width + (x as u32).min(cam.width - 1)
-    });
     Splat8 {
-        bits: ok.to_bitmask() & (seen[0] | seen[1]),
+        bits: ok.to_bitmask() & seen.bits,
         rays: Ray8 {
             ox: o[0],
             oy: o[1],
@@ -438,7 +379,89 @@ pub(super) fn splat8(
         },
         value,
         weight: w8,
-        pixel,
+        pixel: seen.pixel,
+    }
+}
+
+/// Eight points as the camera sees them ([`see8`]).
+pub(super) struct Seen8 {
+    /// Bit `l`: lane `l`'s point projects into the image, beyond the near plane.
+    pub bits: u32,
+    /// Unit direction toward the eye.
+    pub to_eye: [f32x8; 3],
+    /// The shadow ray's extent toward the near plane, before the point's offset bound is
+    /// taken off.
+    pub tmax: f32x8,
+    /// Squared distance from the eye, cosine at the camera, the pixel.
+    pub dist2: f32x8,
+    pub cos_cam: f32x8,
+    pub pixel: [u32; LANES],
+}
+
+/// BDPT's `see` of eight points `x` in SIMD lanes, bit for bit (its f64 projection a half,
+/// four lanes, at a time); the caller offsets the shadow ray's origin and ends it.
+#[inline(always)]
+pub(super) fn see8(cam: &Eye, x: [f32x8; 3]) -> Seen8 {
+    let (w, h) = (cam.width as f64, cam.height as f64);
+    let (hw, hh) = (f64x4::splat(0.5 * w), f64x4::splat(0.5 * h));
+    let sp = |v: DVec3| [f64x4::splat(v.x), f64x4::splat(v.y), f64x4::splat(v.z)];
+    let (eye, fw, rt, up) = (sp(cam.eye), sp(cam.forward), sp(cam.right), sp(cam.up));
+    let dot = |a: &[f64x4; 3], b: &[f64x4; 3]| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+    let near = f64x4::splat(cam.near);
+    let z64 = f64x4::ZERO;
+    let xa = x.map(|v| v.to_array());
+    let mut seen = 0u32;
+    let mut to_eye64 = [[z64; 3]; 2];
+    let (mut d2s, mut cos64, mut tmax64, mut pxs, mut pys) =
+        ([z64; 2], [z64; 2], [z64; 2], [z64; 2], [z64; 2]);
+    for k in 0..2 {
+        let hl = k * HALF;
+        let v = [
+            widen(&xa[0], hl) - eye[0],
+            widen(&xa[1], hl) - eye[1],
+            widen(&xa[2], hl) - eye[2],
+        ];
+        let depth = dot(&v, &fw);
+        let inv = f64x4::ONE / depth;
+        let px = dot(&v, &rt) * inv * f64x4::splat(cam.px_per_x) + hw;
+        let py = hh - dot(&v, &up) * inv * f64x4::splat(cam.px_per_y);
+        let ok = depth.simd_gt(z64)
+            & px.simd_ge(z64)
+            & py.simd_ge(z64)
+            & px.simd_lt(f64x4::splat(w))
+            & py.simd_lt(f64x4::splat(h))
+            & !depth.simd_le(near);
+        let d2 = dot(&v, &v);
+        let d = d2.sqrt();
+        let inv_d = f64x4::ONE / d;
+        // -v exactly (a zero keeps its sign flipped), then scaled.
+        let neg = f64x4::splat(-1.0);
+        to_eye64[k] = [v[0] * neg * inv_d, v[1] * neg * inv_d, v[2] * neg * inv_d];
+        tmax64[k] = d - near * d / depth;
+        d2s[k] = d2;
+        cos64[k] = depth * inv_d;
+        pxs[k] = px;
+        pys[k] = py;
+        seen |= ok.to_bitmask() << hl;
+    }
+    let (px, py) = (
+        [pxs[0].to_array(), pxs[1].to_array()],
+        [pys[0].to_array(), pys[1].to_array()],
+    );
+    Seen8 {
+        bits: seen,
+        to_eye: [
+            narrow(to_eye64[0][0], to_eye64[1][0]),
+            narrow(to_eye64[0][1], to_eye64[1][1]),
+            narrow(to_eye64[0][2], to_eye64[1][2]),
+        ],
+        tmax: narrow(tmax64[0], tmax64[1]),
+        dist2: narrow(d2s[0], d2s[1]),
+        cos_cam: narrow(cos64[0], cos64[1]),
+        pixel: std::array::from_fn(|l| {
+            let (x, y) = (px[l / HALF][l % HALF], py[l / HALF][l % HALF]);
+            (y as u32).min(cam.height - 1) * cam.width + (x as u32).min(cam.width - 1)
+        }),
     }
 }
 
@@ -491,19 +514,19 @@ fn offset(x: [f32x8; 3], n: [f32x8; 3], s: f32x8) -> [f32x8; 3] {
 /// `Vec3::max_element` of lane vectors: `max(max(x, y), z)` with
 /// `max(a, b) = if a > b { a } else { b }`.
 #[inline(always)]
-fn max_element8(v: [f32x8; 3]) -> f32x8 {
+pub(super) fn max_element8(v: [f32x8; 3]) -> f32x8 {
     let m = v[0].simd_gt(v[1]).select(v[0], v[1]);
     m.simd_gt(v[2]).select(m, v[2])
 }
 
 /// `a·b` of lane vectors, in glam's order: `(x x' + y y') + z z'`.
 #[inline(always)]
-fn dot8(a: [f32x8; 3], b: [f32x8; 3]) -> f32x8 {
+pub(super) fn dot8(a: [f32x8; 3], b: [f32x8; 3]) -> f32x8 {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
 
 #[inline(always)]
-fn mis4(m: MisMode, x: f64x4) -> f64x4 {
+pub(super) fn mis4(m: MisMode, x: f64x4) -> f64x4 {
     match m {
         MisMode::Power => x * x,
         MisMode::Balance => x,
@@ -513,7 +536,7 @@ fn mis4(m: MisMode, x: f64x4) -> f64x4 {
 
 /// Lanes `h .. h + 4` of `v`, widened.
 #[inline(always)]
-fn widen(v: &[f32; LANES], h: usize) -> f64x4 {
+pub(super) fn widen(v: &[f32; LANES], h: usize) -> f64x4 {
     f64x4::new([
         v[h] as f64,
         v[h + 1] as f64,

@@ -1,6 +1,7 @@
 //! Integrators, each written once over the [`crate::tracer::Tracer`] seam.
 
 pub mod bdpt;
+mod emit;
 mod join;
 pub mod mis;
 pub mod pt;
