@@ -163,6 +163,7 @@ pub fn render_observed(
     if let Some(len) = job.strategies {
         film = film.with_strategies(len.min(job.pt.max_depth));
     }
+    let band_pixels = film.splat_band_pixels();
     let bcfg = job.bdpt_config();
     let mut rays = RayCounts::default();
     let pixels = w as u64 * h as u64;
@@ -220,6 +221,7 @@ pub fn render_observed(
                         }
                     };
                     if r.is_some() {
+                        out.group_splats(band_pixels);
                         let d = done.fetch_add((t.w * t.h * n) as u64, Ordering::Relaxed);
                         progress(d + (t.w * t.h * n) as u64, total);
                     }
@@ -232,9 +234,11 @@ pub fn render_observed(
             .zip(&completed)
             .filter_map(|(r, &c)| c.then_some(r))
             .collect();
-        pool.install(|| film.add_tiles(&finished, TILE));
+        pool.install(|| {
+            film.add_tiles(&finished, TILE);
+            film.add_splats(&finished);
+        });
         for r in &finished {
-            film.add_splats(r);
             rays.add(&r.rays);
         }
         if completed.iter().any(|&c| !c) {

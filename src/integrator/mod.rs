@@ -118,8 +118,14 @@ pub struct TileSamples {
     pub n: u32,
     pub values: Vec<Vec3>,
     pub rays: RayCounts,
-    /// Splats in the order they were made.
+    /// Splats in the order they were made; after [`TileSamples::group_splats`], grouped by
+    /// film band (in that order within each band).
     pub splats: Vec<Splat>,
+    /// Band `b`'s splats are `splats[splat_bands[b] .. splat_bands[b + 1]]` (empty until
+    /// the splats are grouped).
+    pub splat_bands: Vec<u32>,
+    /// The grouping's other buffer.
+    grouped: Vec<Splat>,
     /// Light subpaths traced (one per sample of a bidirectional method, none for PT).
     pub light_paths: u64,
     pub records: Vec<StrategyRecord>,
@@ -138,10 +144,48 @@ impl TileSamples {
             .resize((tile.w * tile.h * n) as usize, Vec3::ZERO);
         self.rays = RayCounts::default();
         self.splats.clear();
+        self.splat_bands.clear();
         self.light_paths = 0;
         self.records.clear();
     }
 }
+
+impl TileSamples {
+    /// Groups the splats by the film band of their pixel, `SPLAT_BANDS` bands of
+    /// `band_pixels` pixels each, keeping their order within a band (a stable counting
+    /// sort): so that [`crate::film::Film::add_splats`] can add the bands in parallel and
+    /// still add every pixel's splats in the order they were made.
+    pub fn group_splats(&mut self, band_pixels: u32) {
+        let band = |s: &Splat| (s.pixel / band_pixels.max(1)) as usize;
+        let starts = &mut self.splat_bands;
+        starts.clear();
+        starts.resize(SPLAT_BANDS + 1, 0);
+        for s in &self.splats {
+            starts[band(s).min(SPLAT_BANDS - 1) + 1] += 1;
+        }
+        for b in 0..SPLAT_BANDS {
+            starts[b + 1] += starts[b];
+        }
+        let mut at: [u32; SPLAT_BANDS] = std::array::from_fn(|b| starts[b]);
+        self.grouped.clear();
+        self.grouped.resize(
+            self.splats.len(),
+            Splat {
+                pixel: 0,
+                value: Vec3::ZERO,
+            },
+        );
+        for s in &self.splats {
+            let k = &mut at[band(s).min(SPLAT_BANDS - 1)];
+            self.grouped[*k as usize] = *s;
+            *k += 1;
+        }
+        std::mem::swap(&mut self.splats, &mut self.grouped);
+    }
+}
+
+/// Bands of the film that tiles' splats are grouped by and added in parallel.
+pub const SPLAT_BANDS: usize = 8;
 
 /// Integration method.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
