@@ -85,6 +85,18 @@ impl Camera {
         self.eye + self.forward * self.near
     }
 
+    /// What [`Camera::ray`] computes with, in f32: the eye, the ray toward pixel (0, 0),
+    /// the steps per pixel along x and y, and the near distance.
+    pub fn f32_frame(&self) -> (Vec3, Vec3, Vec3, Vec3, f32) {
+        (
+            self.f32_eye,
+            self.f32_base,
+            self.f32_dx,
+            self.f32_dy,
+            self.f32_near,
+        )
+    }
+
     /// The primary ray through image position `(x, y)` in pixels (`(0, 0)` is the top-left
     /// corner of the image): its origin on the near plane and its unit direction.
     #[inline]

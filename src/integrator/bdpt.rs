@@ -1038,10 +1038,6 @@ fn trace_camera(
     paths: &mut Vec<CameraPath>,
     wave: &mut Wave,
 ) -> Option<()> {
-    let cam = &scene.camera;
-    let area = cam.image_plane_area() as f32;
-    let forward = cam.forward.as_vec3();
-    let near = cam.near as f32;
     paths.clear();
     wave.clear();
     let Wave {
@@ -1059,21 +1055,10 @@ fn trace_camera(
         nee,
     } = wave;
     let lanes = tracer.shade_in_lanes();
-    for (slot, &(pixel, sample, x, y)) in coords.iter().enumerate() {
-        let mut rng = Rng::stream(seed, pixel, sample);
-        let (o, d) = cam.ray(x as f32 + rng.f32(), y as f32 + rng.f32());
-        let cos = d.dot(forward);
-        rays.push(Ray::new(o, d, 0.0, f32::INFINITY));
-        paths.push(CameraPath {
-            slot: slot as u32,
-            rng,
-            beta: Vec3::ONE,
-            depth: 0,
-            mis: SubpathMis::camera(cfg.mis, camera_pdf_w(area, cos)),
-            prev_x: o,
-            prev_light: None,
-            near_offset: near / cos,
-        });
+    if lanes {
+        camera_starts_in_lanes(scene, cfg, coords, seed, paths, rays);
+    } else {
+        camera_starts_one_at_a_time(scene, cfg, coords, seed, paths, rays);
     }
     out.rays.camera += rays.len() as u64;
     let mut first_wave = true;
@@ -1145,6 +1130,110 @@ fn trace_camera(
         std::mem::swap(rays, next_rays);
     }
     Some(())
+}
+
+/// The camera subpaths of `coords` and their primary rays, one at a time: a uniform point
+/// in the pixel, its ray from the near plane, the camera density and the near plane's
+/// distance along the ray.
+fn camera_starts_one_at_a_time(
+    scene: &Scene,
+    cfg: &BdptConfig,
+    coords: &[(u64, u64, u32, u32)],
+    seed: u64,
+    paths: &mut Vec<CameraPath>,
+    rays: &mut RayBatch,
+) {
+    let cam = &scene.camera;
+    let area = cam.image_plane_area() as f32;
+    let forward = cam.forward.as_vec3();
+    let near = cam.near as f32;
+    for (slot, &(pixel, sample, x, y)) in coords.iter().enumerate() {
+        let mut rng = Rng::stream(seed, pixel, sample);
+        let (o, d) = cam.ray(x as f32 + rng.f32(), y as f32 + rng.f32());
+        let cos = d.dot(forward);
+        rays.push(Ray::new(o, d, 0.0, f32::INFINITY));
+        paths.push(CameraPath {
+            slot: slot as u32,
+            rng,
+            beta: Vec3::ONE,
+            depth: 0,
+            mis: SubpathMis::camera(cfg.mis, camera_pdf_w(area, cos)),
+            prev_x: o,
+            prev_light: None,
+            near_offset: near / cos,
+        });
+    }
+}
+
+/// [`camera_starts_one_at_a_time`] eight at a time in SIMD lanes, bit for bit, with the
+/// same draws from each sample's stream.
+fn camera_starts_in_lanes(
+    scene: &Scene,
+    cfg: &BdptConfig,
+    coords: &[(u64, u64, u32, u32)],
+    seed: u64,
+    paths: &mut Vec<CameraPath>,
+    rays: &mut RayBatch,
+) {
+    let cam = &scene.camera;
+    let area = cam.image_plane_area() as f32;
+    let (eye, base, dx, dy, near) = cam.f32_frame();
+    let sp = |v: Vec3| [f32x8::splat(v.x), f32x8::splat(v.y), f32x8::splat(v.z)];
+    let (eye, base, dx, dy, forward) =
+        (sp(eye), sp(base), sp(dx), sp(dy), sp(cam.forward.as_vec3()));
+    for (c, chunk) in coords.chunks(LANES).enumerate() {
+        let mut rngs: [Option<Rng>; LANES] = Default::default();
+        let (mut px, mut py) = ([0.0f32; LANES], [0.0f32; LANES]);
+        for (l, &(pixel, sample, x, y)) in chunk.iter().enumerate() {
+            let mut rng = Rng::stream(seed, pixel, sample);
+            px[l] = x as f32 + rng.f32();
+            py[l] = y as f32 + rng.f32();
+            rngs[l] = Some(rng);
+        }
+        let (px, py) = (f32x8::new(px), f32x8::new(py));
+        // Camera::ray: d = base + dx x + dy y, origin = eye + d near, d normalised.
+        let d: [f32x8; 3] = std::array::from_fn(|k| base[k] + dx[k] * px + dy[k] * py);
+        let o: [f32x8; 3] = std::array::from_fn(|k| eye[k] + d[k] * f32x8::splat(near));
+        let inv_len = f32x8::ONE / join::dot8(d, d).sqrt();
+        let d = d.map(|v| v * inv_len);
+        let cos = join::dot8(d, forward);
+        // camera_pdf_w(area, cos) and the near plane's distance along the ray.
+        let pdf = f32x8::ONE / (f32x8::splat(area) * cos * cos * cos);
+        let near_offset = f32x8::splat(near) / cos;
+        let keep = (1u32 << chunk.len()) - 1;
+        let zero = f32x8::ZERO;
+        rays.push_lanes(
+            &neumann_kernels::Ray8 {
+                ox: o[0],
+                oy: o[1],
+                oz: o[2],
+                dx: d[0],
+                dy: d[1],
+                dz: d[2],
+                tmin: zero,
+                tmax: f32x8::splat(f32::INFINITY),
+                active: zero,
+            },
+            keep,
+        );
+        let (o, pdf, near_offset) = (
+            o.map(|v| v.to_array()),
+            pdf.to_array(),
+            near_offset.to_array(),
+        );
+        for (l, rng) in rngs.iter_mut().take(chunk.len()).enumerate() {
+            paths.push(CameraPath {
+                slot: (c * LANES + l) as u32,
+                rng: rng.take().expect("drawn above"),
+                beta: Vec3::ONE,
+                depth: 0,
+                mis: SubpathMis::camera(cfg.mis, pdf[l]),
+                prev_x: Vec3::new(o[0][l], o[1][l], o[2][l]),
+                prev_light: None,
+                near_offset: near_offset[l],
+            });
+        }
+    }
 }
 
 /// The next-event draws of a camera wave, before its vertices are shaded: `nee[i]` for every
@@ -1787,5 +1876,94 @@ mod tests {
             light_counts.iter().all(|&n| n > 100),
             "lights started from: {light_counts:?}"
         );
+    }
+
+    /// [`camera_starts_in_lanes`] makes exactly the paths and primary rays of
+    /// [`camera_starts_one_at_a_time`], bit for bit, for an axis-aligned camera and an
+    /// oblique one with a near plane, every MIS mode and a partial last batch.
+    #[test]
+    fn lane_camera_starts_match_one_at_a_time_bit_for_bit() {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/cornell.toml");
+        let src = std::fs::read_to_string(path).expect("cornell.toml");
+        let v3 = |v: Vec3| v.to_array().map(f32::to_bits);
+        let mut compared = 0;
+        for (k, camera) in ["eye = [0.0, 1.0, 3.8]", "eye = [1.3, 1.7, 3.5]\nnear = 0.5"]
+            .into_iter()
+            .enumerate()
+        {
+            let scene = Scene::parse(
+                &src.replace("eye = [0.0, 1.0, 3.8]", camera),
+                "cornell.toml",
+            )
+            .expect("the scene parses")
+            .with_size(61, 45);
+            for (r, mis) in [MisMode::Power, MisMode::Balance, MisMode::Uniform]
+                .into_iter()
+                .enumerate()
+            {
+                let cfg = BdptConfig {
+                    mis,
+                    ..BdptConfig::default()
+                };
+                // Rows 40..45 of the image, 5 samples a pixel: 1525 paths, the last batch partial.
+                let coords: Vec<(u64, u64, u32, u32)> = (40..45u32)
+                    .flat_map(|y| (0..61u32).map(move |x| (x, y)))
+                    .flat_map(|(x, y)| (0..5u64).map(move |s| ((y * 61 + x) as u64, s, x, y)))
+                    .collect();
+                let run = |lanes: bool| {
+                    let (mut paths, mut rays) = (Vec::new(), RayBatch::default());
+                    let f = if lanes {
+                        camera_starts_in_lanes
+                    } else {
+                        camera_starts_one_at_a_time
+                    };
+                    f(
+                        &scene,
+                        &cfg,
+                        &coords,
+                        (k * 3 + r) as u64,
+                        &mut paths,
+                        &mut rays,
+                    );
+                    let paths: Vec<Vec<u32>> = paths
+                        .iter()
+                        .map(|p: &CameraPath| {
+                            let mut rng = p.rng.clone();
+                            let mut b = vec![
+                                p.slot,
+                                p.depth,
+                                p.near_offset.to_bits(),
+                                p.prev_light.is_some() as u32,
+                            ];
+                            b.extend(v3(p.beta));
+                            b.extend(v3(p.prev_x));
+                            b.extend([
+                                p.mis.dvcm.to_bits() as u32,
+                                (p.mis.dvcm.to_bits() >> 32) as u32,
+                                p.mis.dvc.to_bits() as u32,
+                            ]);
+                            b.extend([rng.f32().to_bits(), rng.f32().to_bits()]);
+                            b
+                        })
+                        .collect();
+                    let rays: Vec<Vec<u32>> = (0..rays.len())
+                        .map(|i| {
+                            let r = rays.get(i);
+                            [v3(r.origin), v3(r.dir)]
+                                .concat()
+                                .into_iter()
+                                .chain([r.tmin.to_bits(), r.tmax.to_bits()])
+                                .collect()
+                        })
+                        .collect();
+                    (paths, rays)
+                };
+                let (want, got) = (run(false), run(true));
+                assert_eq!(want.0.len(), coords.len());
+                assert_eq!(got, want, "{camera:?} {mis:?}");
+                compared += want.0.len();
+            }
+        }
+        assert_eq!(compared, 6 * 1525);
     }
 }
