@@ -124,8 +124,6 @@ pub struct TileSamples {
     /// Band `b`'s splats are `splats[splat_bands[b] .. splat_bands[b + 1]]` (empty until
     /// the splats are grouped).
     pub splat_bands: Vec<u32>,
-    /// The grouping's other buffer.
-    grouped: Vec<Splat>,
     /// Light subpaths traced (one per sample of a bidirectional method, none for PT).
     pub light_paths: u64,
     pub records: Vec<StrategyRecord>,
@@ -167,21 +165,30 @@ impl TileSamples {
             starts[b + 1] += starts[b];
         }
         let mut at: [u32; SPLAT_BANDS] = std::array::from_fn(|b| starts[b]);
-        self.grouped.clear();
-        self.grouped.resize(
-            self.splats.len(),
-            Splat {
-                pixel: 0,
-                value: Vec3::ZERO,
-            },
-        );
-        for s in &self.splats {
-            let k = &mut at[band(s).min(SPLAT_BANDS - 1)];
-            self.grouped[*k as usize] = *s;
-            *k += 1;
-        }
-        std::mem::swap(&mut self.splats, &mut self.grouped);
+        // Grouped in a buffer the worker thread keeps, then copied back: a second buffer
+        // per tile would be fresh memory (page faults) in the first two passes.
+        GROUPED.with(|g| {
+            let mut grouped = g.borrow_mut();
+            grouped.clear();
+            grouped.resize(
+                self.splats.len(),
+                Splat {
+                    pixel: 0,
+                    value: Vec3::ZERO,
+                },
+            );
+            for s in &self.splats {
+                let k = &mut at[band(s).min(SPLAT_BANDS - 1)];
+                grouped[*k as usize] = *s;
+                *k += 1;
+            }
+            self.splats.copy_from_slice(&grouped);
+        });
     }
+}
+
+thread_local! {
+    static GROUPED: std::cell::RefCell<Vec<Splat>> = const { std::cell::RefCell::new(Vec::new()) };
 }
 
 /// Bands of the film that tiles' splats are grouped by and added in parallel.
