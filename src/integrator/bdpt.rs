@@ -1751,7 +1751,7 @@ mod tests {
     /// short depths and a partial last batch. The scene has three lights: cornell.toml's,
     /// a small glass one (lit from both faces), and a huge one anchored at its surface.
     #[test]
-    fn lane_starts_match_one_at_a_time_bit_for_bit() {
+    fn eight_lane_light_starts_match_one_at_a_time_bit_for_bit() {
         let path = concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/cornell.toml");
         let src = std::fs::read_to_string(path)
             .expect("cornell.toml")
@@ -1882,7 +1882,7 @@ mod tests {
     /// [`camera_starts_one_at_a_time`], bit for bit, for an axis-aligned camera and an
     /// oblique one with a near plane, every MIS mode and a partial last batch.
     #[test]
-    fn lane_camera_starts_match_one_at_a_time_bit_for_bit() {
+    fn eight_lane_camera_starts_match_one_at_a_time_bit_for_bit() {
         let path = concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/cornell.toml");
         let src = std::fs::read_to_string(path).expect("cornell.toml");
         let v3 = |v: Vec3| v.to_array().map(f32::to_bits);
