@@ -746,7 +746,9 @@ fn emit_in_lanes(
         let mut d = Draws8::default();
         let mut rngs: [Option<Rng>; LANES] = Default::default();
         for (l, &(pixel, sample, _, _)) in chunk.iter().enumerate() {
-            let mut rng = Rng::stream(seed ^ LIGHT_STREAM, pixel, sample);
+            // Drawn from in its place: a stream built in a local and then moved was
+            // stored a word at a time and reloaded whole (a store-forwarding stall).
+            let rng = rngs[l].insert(Rng::stream(seed ^ LIGHT_STREAM, pixel, sample));
             let j = lights.choose(rng.f32());
             d.light[l] = j;
             d.point[l] = [rng.f32(), rng.f32()];
@@ -754,7 +756,6 @@ fn emit_in_lanes(
                 d.inward |= 1 << l;
             }
             d.dir[l] = [rng.f32(), rng.f32()];
-            rngs[l] = Some(rng);
         }
         // Lanes past the end start from the first lane's light (and are dropped).
         for l in chunk.len()..LANES {
@@ -1185,10 +1186,9 @@ fn camera_starts_in_lanes(
         let mut rngs: [Option<Rng>; LANES] = Default::default();
         let (mut px, mut py) = ([0.0f32; LANES], [0.0f32; LANES]);
         for (l, &(pixel, sample, x, y)) in chunk.iter().enumerate() {
-            let mut rng = Rng::stream(seed, pixel, sample);
+            let rng = rngs[l].insert(Rng::stream(seed, pixel, sample)); // in place, as above
             px[l] = x as f32 + rng.f32();
             py[l] = y as f32 + rng.f32();
-            rngs[l] = Some(rng);
         }
         let (px, py) = (f32x8::new(px), f32x8::new(py));
         // Camera::ray: d = base + dx x + dy y, origin = eye + d near, d normalised.
