@@ -146,9 +146,7 @@ impl TileSamples {
         self.light_paths = 0;
         self.records.clear();
     }
-}
 
-impl TileSamples {
     /// Groups the splats by the film band of their pixel, `SPLAT_BANDS` bands of
     /// `band_pixels` pixels each, keeping their order within a band (a stable counting
     /// sort): so that [`crate::film::Film::add_splats`] can add the bands in parallel and
