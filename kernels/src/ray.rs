@@ -340,10 +340,13 @@ impl RayBatch {
     #[inline]
     pub fn push_lanes(&mut self, rays: &Ray8, keep: u32) {
         let (k, a) = Appender::new(&mut self.len, keep);
-        self.packets.resize(k + 2, Ray8::EMPTY);
-        let [cur, next] = &mut self.packets[k..k + 2] else {
-            unreachable!("resized above")
-        };
+        if self.packets.len() == k {
+            self.packets.push(Ray8::EMPTY);
+        }
+        let cur = &mut self.packets[k];
+        // The next packet is built in registers and pushed whole (every field of it is
+        // written), rather than pushed empty and then overwritten.
+        let mut next = Ray8::EMPTY;
         let fields = [
             (&mut cur.ox, &mut next.ox, rays.ox),
             (&mut cur.oy, &mut next.oy, rays.oy),
@@ -358,6 +361,7 @@ impl RayBatch {
             a.append(c, n, v);
         }
         a.append_mask(&mut cur.active, &mut next.active);
+        self.packets.push(next);
         self.packets.truncate(self.len.div_ceil(LANES));
     }
 

@@ -236,10 +236,11 @@ impl PendingBatch {
         keep: u32,
     ) {
         let (k, a) = Appender::new(&mut self.len, keep);
-        self.packets.resize(k + 2, PendingPack::default());
-        let [cur, next] = &mut self.packets[k..k + 2] else {
-            unreachable!("resized above")
-        };
+        if self.packets.len() == k {
+            self.packets.push(PendingPack::default());
+        }
+        let cur = &mut self.packets[k];
+        let mut next = PendingPack::default(); // pushed whole, as in `RayBatch::push_lanes`
         a.append(&mut cur.target, &mut next.target, target);
         let splat = f32x8::splat(f32::from_bits(splat as u32));
         a.append(&mut cur.splat, &mut next.splat, splat);
@@ -248,6 +249,7 @@ impl PendingBatch {
         }
         a.append(&mut cur.weight, &mut next.weight, weight);
         a.append(&mut cur.strategy, &mut next.strategy, strategy);
+        self.packets.push(next);
         self.packets.truncate(self.len.div_ceil(LANES));
     }
 
