@@ -1,5 +1,5 @@
 //! The starts of light subpaths, eight at a time in SIMD lanes (packet backend): what
-//! `bdpt::trace_light` does for one sample before its first ray — a uniform point on the
+//! `bdpt::emit_one_at_a_time` does for one sample before its first ray — a uniform point on the
 //! chosen sphere light, a cosine-distributed direction from the chosen face, the emission
 //! density, the point's offset bound, the point seen by the camera (strategy (1, 1)) and
 //! the first ray — with the same operations in the same order, so every lane is bit for bit
