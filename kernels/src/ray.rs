@@ -110,6 +110,24 @@ impl Ray8 {
         active: f32x8::ZERO,
     };
 
+    /// Eight rays from origins `o`, directions `d` and extents `[tmin, tmax]` in lanes,
+    /// with no `active` bit set: for [`RayBatch::push_lanes`], which sets the bits of the
+    /// lanes it keeps.
+    #[inline]
+    pub fn unmasked(o: [f32x8; 3], d: [f32x8; 3], tmin: f32x8, tmax: f32x8) -> Self {
+        Ray8 {
+            ox: o[0],
+            oy: o[1],
+            oz: o[2],
+            dx: d[0],
+            dy: d[1],
+            dz: d[2],
+            tmin,
+            tmax,
+            active: f32x8::ZERO,
+        }
+    }
+
     /// Packs up to eight rays; missing lanes are inactive.
     ///
     /// # Panics

@@ -27,7 +27,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 
 use glam::Vec3;
 use neumann_kernels::wide::{bytemuck, f32x8, i32x8};
-use neumann_kernels::{Appender, Hit, LANES, Ray, RayBatch};
+use neumann_kernels::{Appender, Hit, LANES, Ray, Ray8, RayBatch};
 
 use super::emit::{self, Draws8, EmitLight};
 use super::join::{self, CameraEnd, End, HALF, Joined, LightBlock, Prepared};
@@ -766,10 +766,11 @@ fn emit_in_lanes(
         let e = emit::emit8(cfg.mis, !cfg.light_only, &eye, &all, &d);
         let valid = e.valid & ((1 << chunk.len()) - 1);
         if cfg.max_depth >= 1 {
-            let keep = e.splat & valid;
-            let target = bytemuck::cast::<[u32; LANES], f32x8>(e.pixel);
-            shadow.push_lanes(&e.splat_rays, keep);
-            pending.push_lanes(target, true, e.value, e.weight, strategy, keep);
+            let sp = &e.splat;
+            let keep = sp.bits & valid;
+            let target = bytemuck::cast::<[u32; LANES], f32x8>(sp.pixel);
+            shadow.push_lanes(&sp.rays, keep);
+            pending.push_lanes(target, true, sp.value, sp.weight, strategy, keep);
         }
         if cfg.max_depth < 2 {
             continue;
@@ -1203,21 +1204,8 @@ fn camera_starts_in_lanes(
         let pdf = f32x8::ONE / (f32x8::splat(area) * cos * cos * cos);
         let near_offset = f32x8::splat(near) / cos;
         let keep = (1u32 << chunk.len()) - 1;
-        let zero = f32x8::ZERO;
-        rays.push_lanes(
-            &neumann_kernels::Ray8 {
-                ox: o[0],
-                oy: o[1],
-                oz: o[2],
-                dx: d[0],
-                dy: d[1],
-                dz: d[2],
-                tmin: zero,
-                tmax: f32x8::splat(f32::INFINITY),
-                active: zero,
-            },
-            keep,
-        );
+        let inf = f32x8::splat(f32::INFINITY);
+        rays.push_lanes(&Ray8::unmasked(o, d, f32x8::ZERO, inf), keep);
         let (o, pdf, near_offset) = (
             o.map(|v| v.to_array()),
             pdf.to_array(),
@@ -1747,6 +1735,16 @@ mod tests {
         );
     }
 
+    /// A ray's origin, direction and extent, as bits.
+    fn ray_bits(r: Ray) -> Vec<u32> {
+        let v3 = |v: Vec3| v.to_array().map(f32::to_bits);
+        [v3(r.origin), v3(r.dir)]
+            .concat()
+            .into_iter()
+            .chain([r.tmin.to_bits(), r.tmax.to_bits()])
+            .collect()
+    }
+
     /// [`emit_in_lanes`] queues exactly what [`emit_one_at_a_time`] queues, bit for bit:
     /// the paths (every field, and the streams' next numbers), their first rays, the (1, 1)
     /// shadow rays and contributions, in the same order, for every MIS mode, light tracing,
@@ -1776,13 +1774,6 @@ mod tests {
         ));
         type Bits = Vec<u32>;
         let v3 = |v: Vec3| v.to_array().map(f32::to_bits);
-        let ray = |r: Ray| {
-            [v3(r.origin), v3(r.dir)]
-                .concat()
-                .into_iter()
-                .chain([r.tmin.to_bits(), r.tmax.to_bits()])
-                .collect::<Bits>()
-        };
         let path_bits = |p: &LightPath| -> Bits {
             let mut rng = p.rng.clone();
             let mut b = vec![p.slot, p.depth, p.light as u32, p.rr_scale.to_bits()];
@@ -1820,8 +1811,8 @@ mod tests {
                 &mut shadow,
                 &mut pending,
             );
-            let rays: Vec<Bits> = (0..rays.len()).map(|i| ray(rays.get(i))).collect();
-            let shadow: Vec<Bits> = (0..shadow.len()).map(|i| ray(shadow.get(i))).collect();
+            let rays: Vec<Bits> = (0..rays.len()).map(|i| ray_bits(rays.get(i))).collect();
+            let shadow: Vec<Bits> = (0..shadow.len()).map(|i| ray_bits(shadow.get(i))).collect();
             let pending: Vec<Bits> = (0..pending.len)
                 .map(|i| pending_bits(pending.get(i)))
                 .collect();
@@ -1948,16 +1939,8 @@ mod tests {
                             b
                         })
                         .collect();
-                    let rays: Vec<Vec<u32>> = (0..rays.len())
-                        .map(|i| {
-                            let r = rays.get(i);
-                            [v3(r.origin), v3(r.dir)]
-                                .concat()
-                                .into_iter()
-                                .chain([r.tmin.to_bits(), r.tmax.to_bits()])
-                                .collect()
-                        })
-                        .collect();
+                    let rays: Vec<Vec<u32>> =
+                        (0..rays.len()).map(|i| ray_bits(rays.get(i))).collect();
                     (paths, rays)
                 };
                 let (want, got) = (run(false), run(true));

@@ -15,7 +15,7 @@ use glam::{DVec3, Vec3};
 use neumann_kernels::Ray8;
 use wide::{f32x8, f64x4};
 
-use super::join::{Eye, HALF, dot8, max_element8, mis4, see8, widen};
+use super::join::{Eye, HALF, Splat8, dot8, max_element8, mis4, see8, widen};
 use super::mis::MisMode;
 use crate::scene::{OFFSET_EPS, Scene};
 
@@ -93,13 +93,9 @@ pub(super) struct Emitted8 {
     /// The throughput after emission and `1 / max(β₀)` (Russian roulette's scale).
     pub beta: [f32x8; 3],
     pub rr_scale: f32x8,
-    /// Bit `l`: lane `l`'s point, seen by the camera, adds `value` (MIS weight `weight`)
-    /// to `pixel` along the shadow ray `splat_rays` (`active` not set).
-    pub splat: u32,
-    pub splat_rays: Ray8,
-    pub value: [f32x8; 3],
-    pub weight: f32x8,
-    pub pixel: [u32; LANES],
+    /// The points seen by the camera (strategy (1, 1)): lanes set in `splat.bits` add
+    /// their value to their pixel along their shadow ray.
+    pub splat: Splat8,
 }
 
 /// The f32 lanes of a per-lane value.
@@ -252,35 +248,17 @@ pub(super) fn emit8(
     Emitted8 {
         valid,
         y0,
-        rays: Ray8 {
-            ox: start[0],
-            oy: start[1],
-            oz: start[2],
-            dx: dir[0],
-            dy: dir[1],
-            dz: dir[2],
-            tmin: zero,
-            tmax: f32x8::splat(f32::INFINITY),
-            active: zero,
-        },
+        rays: Ray8::unmasked(start, dir, zero, f32x8::splat(f32::INFINITY)),
         cos_y0,
         emission_pdf_w,
         beta,
         rr_scale: one / max_element8(beta),
-        splat: valid & seen.bits & shows.to_bitmask(),
-        splat_rays: Ray8 {
-            ox: o[0],
-            oy: o[1],
-            oz: o[2],
-            dx: seen.to_eye[0],
-            dy: seen.to_eye[1],
-            dz: seen.to_eye[2],
-            tmin: zero,
-            tmax,
-            active: zero,
+        splat: Splat8 {
+            bits: valid & seen.bits & shows.to_bitmask(),
+            rays: Ray8::unmasked(o, seen.to_eye, zero, tmax),
+            value,
+            weight: w8,
+            pixel: seen.pixel,
         },
-        value,
-        weight: w8,
-        pixel: seen.pixel,
     }
 }

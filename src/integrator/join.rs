@@ -293,6 +293,7 @@ impl Eye {
 
 /// The camera splats of one [`splat8`] batch: lane `l` adds to `pixel[l]` if bit `l` of
 /// `bits` is set.
+#[derive(Clone, Copy, Debug)]
 pub(super) struct Splat8 {
     pub bits: u32,
     /// The shadow rays toward the eye (`active` not set).
@@ -366,17 +367,7 @@ pub(super) fn splat8(
     let ok = !cos_i.simd_le(zero) & tmax.simd_gt(zero) & max_element8(value).simd_gt(zero);
     Splat8 {
         bits: ok.to_bitmask() & seen.bits,
-        rays: Ray8 {
-            ox: o[0],
-            oy: o[1],
-            oz: o[2],
-            dx: to_eye[0],
-            dy: to_eye[1],
-            dz: to_eye[2],
-            tmin: zero,
-            tmax,
-            active: zero,
-        },
+        rays: Ray8::unmasked(o, to_eye, zero, tmax),
         value,
         weight: w8,
         pixel: seen.pixel,
@@ -609,17 +600,7 @@ pub(super) fn join8(
     let rd = [dd[0] / dist, dd[1] / dist, dd[2] / dist];
     Joined8 {
         bits: ok.to_bitmask(),
-        rays: Ray8 {
-            ox: o[0],
-            oy: o[1],
-            oz: o[2],
-            dx: rd[0],
-            dy: rd[1],
-            dz: rd[2],
-            tmin: zero,
-            tmax,
-            active: zero,
-        },
+        rays: Ray8::unmasked(o, rd, zero, tmax),
         value,
         weight: w,
     }
