@@ -185,7 +185,7 @@ pub(super) fn emit8(
     let abs_max = |v: [f32x8; 3]| max_element8(v.map(|x| x.abs()));
     let my = abs_max(y0);
     let centre_scale = my + field(|l| l.k0) + field(|l| l.k1);
-    let scale = if lights.iter().any(|l| l.surface_anchor) {
+    let scale = if js.iter().any(|&j| lights[j].surface_anchor) {
         let anchor = [
             field(|l| l.anchor.x),
             field(|l| l.anchor.y),
