@@ -75,6 +75,96 @@ fn bench_json_has_one_object_per_size_and_kernel() {
 }
 
 #[test]
+fn speedup_json_has_a_row_per_thread_count_and_backend() {
+    let dir = std::env::temp_dir().join(format!("neumann-speedup-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let json = dir.join("speedup.json");
+    let scene = concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/cornell.toml");
+    let out = neumann(&[
+        "speedup",
+        scene,
+        "--method",
+        "bdpt",
+        "--spp",
+        "1",
+        "--width",
+        "16",
+        "--height",
+        "12",
+        "--rounds",
+        "2",
+        "--threads",
+        "1,2",
+        "--backends",
+        "scalar,packet,wide",
+        "--json",
+        json.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8(out.stdout).unwrap();
+    assert_eq!(text.matches("identical").count(), 6, "{text}");
+    assert_eq!(text.matches("reference").count(), 2, "{text}");
+    let rows: Vec<serde_json::Value> =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let pairs: Vec<(u64, &str)> = rows
+        .iter()
+        .map(|r| {
+            (
+                r["threads"].as_u64().unwrap(),
+                r["backend"].as_str().unwrap(),
+            )
+        })
+        .collect();
+    assert_eq!(
+        pairs,
+        [
+            (1, "scalar"),
+            (1, "packet"),
+            (1, "wide"),
+            (2, "scalar"),
+            (2, "packet"),
+            (2, "wide")
+        ]
+    );
+    for r in &rows {
+        assert_eq!(r["samples_per_s"].as_array().unwrap().len(), 2, "{r}");
+        assert_eq!(r["identical"], true, "{r}");
+        assert_eq!(
+            r["speedup_quartiles"].is_null(),
+            r["backend"] == "scalar",
+            "{r}"
+        );
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn speedup_rejects_bad_plans_with_a_message() {
+    let scene = concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/cornell.toml");
+    for (args, msg) in [
+        (vec!["--rounds", "0"], "--rounds must be in"),
+        (
+            vec!["--backends", "packet,packet"],
+            "--backends names packet twice",
+        ),
+        (vec!["--threads", "2,2"], "--threads names 2 twice"),
+        (vec!["--threads", "0"], "--threads must be in"),
+        (vec!["--spp", "0"], "--spp must be in"),
+    ] {
+        let mut all = vec!["speedup", scene];
+        all.extend(args);
+        let out = neumann(&all);
+        assert!(!out.status.success(), "{all:?}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains(msg), "{all:?}: {err}");
+    }
+}
+
+#[test]
 fn bench_table_lists_every_size() {
     let out = neumann(&[
         "bench",
