@@ -119,7 +119,7 @@ pub fn run(
                 };
                 let out = render::render(scene, &job, stop, &|_, _| {})?;
                 if out.interrupted {
-                    bail!("interrupted");
+                    bail!("interrupted after {done} of {total} renders; nothing reported");
                 }
                 let (_, _, samples) = out.film.sample_counts();
                 let bits: Vec<u32> = out.film.rgb().iter().map(|x| x.to_bits()).collect();
