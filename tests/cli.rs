@@ -76,8 +76,7 @@ fn bench_json_has_one_object_per_size_and_kernel() {
 
 #[test]
 fn speedup_json_has_a_row_per_thread_count_and_backend() {
-    let dir = std::env::temp_dir().join(format!("neumann-speedup-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = scratch("speedup");
     let json = dir.join("speedup.json");
     let scene = concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/cornell.toml");
     let out = neumann(&[
@@ -139,7 +138,6 @@ fn speedup_json_has_a_row_per_thread_count_and_backend() {
             "{r}"
         );
     }
-    std::fs::remove_dir_all(&dir).unwrap();
 }
 
 #[test]
@@ -237,12 +235,30 @@ fn help_describes_every_subcommand() {
     }
 }
 
-/// A scratch directory for one test.
-fn scratch(name: &str) -> std::path::PathBuf {
+/// A scratch directory for one test, removed when the test passes (a failing test's files
+/// stay behind for a look).
+struct Scratch(std::path::PathBuf);
+
+impl std::ops::Deref for Scratch {
+    type Target = std::path::Path;
+    fn deref(&self) -> &std::path::Path {
+        &self.0
+    }
+}
+
+impl Drop for Scratch {
+    fn drop(&mut self) {
+        if !std::thread::panicking() {
+            let _ = std::fs::remove_dir_all(&self.0);
+        }
+    }
+}
+
+fn scratch(name: &str) -> Scratch {
     let d = std::env::temp_dir().join(format!("neumann-cli-{name}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).unwrap();
-    d
+    Scratch(d)
 }
 
 const GOOD: &str = r#"[render]
@@ -325,7 +341,7 @@ fn render_writes_png_exr_and_stats() {
         "{err}"
     );
     // Nothing else in the directory: no temporary files left behind.
-    let names: Vec<String> = std::fs::read_dir(&d)
+    let names: Vec<String> = std::fs::read_dir(&*d)
         .unwrap()
         .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
         .collect();
