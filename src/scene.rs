@@ -125,6 +125,20 @@ pub struct Scene {
     pub lights: Lights,
     /// `1 / radius` of each sphere, in f32.
     pub inv_radius: Vec<f32>,
+    /// Each light's offset-bound constants ([`Scene::light_point_err`]).
+    pub light_err: Vec<LightErr>,
+}
+
+/// What the offset bound of a point `y` on a light needs of its sphere, kept once per
+/// light: `OFFSET_EPS · scale` with `scale = (max|y| + k0) + k1` about the centre (`k0` the
+/// centre's largest magnitude, `k1` the radius), or `max|y| + max|y − anchor|` for a huge
+/// sphere anchored at its surface.
+#[derive(Clone, Copy, Debug)]
+pub struct LightErr {
+    pub surface_anchor: bool,
+    pub anchor: Vec3,
+    pub k0: f32,
+    pub k1: f32,
 }
 
 // ---- the file format (serde) ------------------------------------------------------------
@@ -702,8 +716,26 @@ fn build(ctx: &Ctx, def: FileDef) -> Result<Scene, SceneError> {
         lights.outward_only[j] = opaque && camera.starts_outside(s.centre, s.radius);
     }
     let inv_radius = spheres.iter().map(|s| (1.0 / s.radius) as f32).collect();
+    let light_err = lights
+        .list
+        .iter()
+        .map(|l| {
+            let i = l.sphere;
+            let anchor = geometry.spheres.anchor_point(i);
+            LightErr {
+                surface_anchor: matches!(
+                    geometry.spheres.anchor(i),
+                    neumann_kernels::Anchor::Surface
+                ),
+                anchor,
+                k0: max_abs(anchor),
+                k1: spheres[i].radius as f32,
+            }
+        })
+        .collect();
     Ok(Scene {
         inv_radius,
+        light_err,
         file: ctx.file.to_string(),
         render,
         camera,
@@ -795,14 +827,13 @@ impl Scene {
     }
 
     /// The offset bound of a point `y` on light `j` (for ending shadow rays before it).
+    #[inline]
     pub fn light_point_err(&self, j: usize, y: Vec3) -> f32 {
-        let i = self.lights.list[j].sphere;
-        let a = self.geometry.spheres.anchor_point(i);
-        let scale = match self.geometry.spheres.anchor(i) {
-            neumann_kernels::Anchor::Centre => {
-                max_abs(y) + max_abs(a) + self.spheres[i].radius as f32
-            }
-            neumann_kernels::Anchor::Surface => max_abs(y) + max_abs(y - a),
+        let e = &self.light_err[j];
+        let scale = if e.surface_anchor {
+            max_abs(y) + max_abs(y - e.anchor)
+        } else {
+            max_abs(y) + e.k0 + e.k1
         };
         OFFSET_EPS * scale
     }

@@ -17,7 +17,7 @@ use wide::{f32x8, f64x4};
 
 use super::join::{Eye, HALF, Splat8, dot8, max_element8, mis4, see8, widen};
 use super::mis::MisMode;
-use crate::scene::{OFFSET_EPS, Scene};
+use crate::scene::{LightErr, OFFSET_EPS, Scene};
 
 const LANES: usize = 2 * HALF;
 
@@ -30,25 +30,17 @@ pub(super) struct EmitLight {
     area_pdf: f32,
     /// π for a light that emits from its outer face only, 2π for both faces.
     solid: f32,
-    /// The offset bound `OFFSET_EPS · scale` of a point `y` on it
-    /// ([`Scene::light_point_err`]): `scale = (max|y| + k0) + k1` about the centre, or
-    /// `max|y| + max|y − anchor|` for a huge sphere anchored at its surface.
-    surface_anchor: bool,
-    anchor: Vec3,
-    k0: f32,
-    k1: f32,
+    /// The constants of its points' offset bound ([`Scene::light_point_err`]).
+    err: LightErr,
 }
 
 impl EmitLight {
     /// Every light of `scene`, by index.
     pub(super) fn all(scene: &Scene) -> Vec<EmitLight> {
         let lights = &scene.lights;
-        let spheres = &scene.geometry.spheres;
         (0..lights.len())
             .map(|j| {
                 let l = &lights.list[j];
-                let i = l.sphere;
-                let anchor = spheres.anchor_point(i);
                 EmitLight {
                     centre: l.centre,
                     radius: l.radius,
@@ -59,10 +51,7 @@ impl EmitLight {
                     } else {
                         TAU
                     },
-                    surface_anchor: matches!(spheres.anchor(i), neumann_kernels::Anchor::Surface),
-                    anchor,
-                    k0: anchor.abs().max_element(),
-                    k1: scene.spheres[i].radius as f32,
+                    err: scene.light_err[j],
                 }
             })
             .collect()
@@ -184,16 +173,16 @@ pub(super) fn emit8(
     // light_point_err(j, y0).
     let abs_max = |v: [f32x8; 3]| max_element8(v.map(|x| x.abs()));
     let my = abs_max(y0);
-    let centre_scale = my + field(|l| l.k0) + field(|l| l.k1);
-    let scale = if js.iter().any(|&j| lights[j].surface_anchor) {
+    let centre_scale = my + field(|l| l.err.k0) + field(|l| l.err.k1);
+    let scale = if js.iter().any(|&j| lights[j].err.surface_anchor) {
         let anchor = [
-            field(|l| l.anchor.x),
-            field(|l| l.anchor.y),
-            field(|l| l.anchor.z),
+            field(|l| l.err.anchor.x),
+            field(|l| l.err.anchor.y),
+            field(|l| l.err.anchor.z),
         ];
         let surface_scale = my + abs_max(std::array::from_fn(|k| y0[k] - anchor[k]));
         let surface = bit((0..LANES)
-            .filter(|&l| lights[js[l]].surface_anchor)
+            .filter(|&l| lights[js[l]].err.surface_anchor)
             .fold(0, |m, l| m | 1 << l));
         surface.select(surface_scale, centre_scale)
     } else {
