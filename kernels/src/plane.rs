@@ -85,6 +85,9 @@ struct Pre8 {
 }
 
 impl Pre8 {
+    // Inlined: as a call it returned its nine registers through memory, once per
+    // packet and kernel.
+    #[inline(always)]
     fn new(r: &Ray8) -> Self {
         let a = dot3x8(r.dx, r.dy, r.dz, r.dx, r.dy, r.dz);
         Pre8 {
