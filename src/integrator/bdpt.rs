@@ -1544,10 +1544,12 @@ fn camera_step(
         // first one too deep ends the run), in lanes after the wave where the backend
         // shades in lanes and the BSDF allows it.
         let lv = join_to.vertices;
-        let count = lv
-            .iter()
-            .position(|y| y.depth + depth + 1 > cfg.max_depth)
-            .unwrap_or(lv.len());
+        let too_deep = |y: &LightVertex| y.depth + depth + 1 > cfg.max_depth;
+        // Usually the deepest fits, and then all do: one vertex read instead of a scan.
+        let count = match lv.last() {
+            Some(y) if too_deep(y) => lv.iter().position(too_deep).unwrap_or(lv.len()),
+            _ => lv.len(),
+        };
         let z = End {
             mat,
             x: s.x,
