@@ -62,10 +62,21 @@ pub struct Lights {
 struct Cone4 {
     on_surface: u32,
     outside: u32,
-    wi: [[f64; 4]; 3],
-    p: [[f64; 4]; 3],
-    n: [[f64; 4]; 3],
-    pdf_w: [f64; 4],
+    /// Lanes whose direction and density are finite and the density positive (the test
+    /// of [`Lights::sample_one`]).
+    ok: u32,
+    /// The sample's fields as they are stored, narrowed to f32 (the selection included
+    /// in the density).
+    wi: [[f32; 4]; 3],
+    p: [[f32; 4]; 3],
+    n: [[f32; 4]; 3],
+    pdf: [f32; 4],
+}
+
+/// `v` narrowed to f32, lane by lane.
+#[inline(always)]
+fn narrow4(v: f64x4) -> [f32; 4] {
+    v.to_array().map(|x| x as f32)
 }
 
 /// A sampled light point.
@@ -320,13 +331,11 @@ impl Lights {
                 }
                 continue;
             }
-            let wi = DVec3::new(c.wi[0][i], c.wi[1][i], c.wi[2][i]);
-            let pdf_w = c.pdf_w[i];
-            if wi.is_finite() && pdf_w.is_finite() && pdf_w > 0.0 {
-                o.point = DVec3::new(c.p[0][i], c.p[1][i], c.p[2][i]).as_vec3();
-                o.normal = DVec3::new(c.n[0][i], c.n[1][i], c.n[2][i]).as_vec3();
-                o.wi = wi.as_vec3();
-                o.pdf = (pdf_w * self.pmf[js[k]] as f64) as f32;
+            if c.ok & (1 << i) != 0 {
+                o.point = Vec3::new(c.p[0][i], c.p[1][i], c.p[2][i]);
+                o.normal = Vec3::new(c.n[0][i], c.n[1][i], c.n[2][i]);
+                o.wi = Vec3::new(c.wi[0][i], c.wi[1][i], c.wi[2][i]);
+                o.pdf = c.pdf[i];
                 o.emission = self.list[js[k]].emission;
                 valid |= 1 << k;
             }
@@ -404,24 +413,30 @@ impl Lights {
         );
         let st = sin2_t.sqrt();
         let wi = [
-            (wx * cos_t + (t_x * cp + b_x * sp) * st).to_array(),
-            (wy * cos_t + (t_y * cp + b_y * sp) * st).to_array(),
-            (wz * cos_t + (t_z * cp + b_z * sp) * st).to_array(),
+            wx * cos_t + (t_x * cp + b_x * sp) * st,
+            wy * cos_t + (t_y * cp + b_y * sp) * st,
+            wz * cos_t + (t_z * cp + b_z * sp) * st,
         ];
-        let p = [
-            (cx + nx * r).to_array(),
-            (cy + ny * r).to_array(),
-            (cz + nz * r).to_array(),
-        ];
-        let n = [nx.to_array(), ny.to_array(), nz.to_array()];
-        let pdf_w = (one / (f64x4::splat(TAU) * omc)).to_array();
+        let pdf_w = one / (f64x4::splat(TAU) * omc);
+        // `is_finite` in lanes: |x| < inf fails for inf and NaN.
+        let inf = f64x4::splat(f64::INFINITY);
+        let finite = |v: f64x4| v.abs().simd_lt(inf);
+        let ok =
+            finite(wi[0]) & finite(wi[1]) & finite(wi[2]) & finite(pdf_w) & pdf_w.simd_gt(zero);
+        let pmf = if same {
+            f64x4::splat(self.pmf[js[h]] as f64)
+        } else {
+            lanes4(h, |i| self.pmf[js[i]] as f64)
+        };
+        let pdf = pdf_w * pmf;
         Cone4 {
             on_surface: on_surface.to_bitmask(),
             outside: outside.to_bitmask(),
-            wi,
-            p,
-            n,
-            pdf_w,
+            ok: ok.to_bitmask(),
+            wi: wi.map(narrow4),
+            p: [cx + nx * r, cy + ny * r, cz + nz * r].map(narrow4),
+            n: [nx, ny, nz].map(narrow4),
+            pdf: narrow4(pdf),
         }
     }
 
