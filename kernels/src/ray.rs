@@ -357,6 +357,9 @@ impl RayBatch {
     /// as the arithmetic that made them.
     #[inline]
     pub fn push_lanes(&mut self, rays: &Ray8, keep: u32) {
+        if keep & ((1 << LANES) - 1) == 0 {
+            return;
+        }
         let (k, a) = Appender::new(&mut self.len, keep);
         if self.packets.len() == k {
             self.packets.push(Ray8::EMPTY);
