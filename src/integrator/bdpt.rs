@@ -235,6 +235,9 @@ impl PendingBatch {
         strategy: f32x8,
         keep: u32,
     ) {
+        if keep & ((1 << LANES) - 1) == 0 {
+            return;
+        }
         let (k, a) = Appender::new(&mut self.len, keep);
         if self.packets.len() == k {
             self.packets.push(PendingPack::default());
@@ -547,6 +550,30 @@ fn resolve(
         return;
     }
     occlude_wave(tracer, rays, blocked, &mut out.rays);
+    if !record {
+        // A packet at a time, its fields read as arrays, in the same order as below.
+        assert_eq!(blocked.len(), pending.len);
+        let bits = |v: f32x8| bytemuck::cast::<f32x8, [u32; LANES]>(v);
+        for (pack, blocked) in pending.packets.iter().zip(blocked.chunks(LANES)) {
+            let (target, splat) = (bits(pack.target), bits(pack.splat));
+            let [vx, vy, vz] = pack.value.map(|v| v.to_array());
+            for (l, &b) in blocked.iter().enumerate() {
+                if b {
+                    continue;
+                }
+                let value = Vec3::new(vx[l], vy[l], vz[l]);
+                if splat[l] != 0 {
+                    out.splats.push(Splat {
+                        pixel: target[l],
+                        value,
+                    });
+                } else {
+                    out.values[target[l] as usize] += value;
+                }
+            }
+        }
+        return;
+    }
     for (i, &b) in blocked.iter().enumerate() {
         let p = &pending.get(i);
         if b {
@@ -560,19 +587,17 @@ fn resolve(
         } else {
             out.values[p.target as usize] += p.value;
         }
-        if record {
-            out.records.push(StrategyRecord {
-                strategy: p.strategy,
-                target: p.target,
-                splat: p.splat,
-                weighted: p.value,
-                unweighted: if p.weight > 0.0 {
-                    p.value / p.weight
-                } else {
-                    Vec3::ZERO
-                },
-            });
-        }
+        out.records.push(StrategyRecord {
+            strategy: p.strategy,
+            target: p.target,
+            splat: p.splat,
+            weighted: p.value,
+            unweighted: if p.weight > 0.0 {
+                p.value / p.weight
+            } else {
+                Vec3::ZERO
+            },
+        });
     }
 }
 
