@@ -127,6 +127,9 @@ pub struct Scene {
     pub inv_radius: Vec<f32>,
     /// Each light's offset-bound constants ([`Scene::light_point_err`]).
     pub light_err: Vec<LightErr>,
+    /// The material index of each primitive id (spheres, then planes), for
+    /// [`Scene::material_of`]: one load instead of decoding the id and reading the object.
+    prim_material: Vec<usize>,
 }
 
 /// What the offset bound of a point `y` on a light needs of its sphere, kept once per
@@ -733,9 +736,15 @@ fn build(ctx: &Ctx, def: FileDef) -> Result<Scene, SceneError> {
             }
         })
         .collect();
+    let prim_material = spheres
+        .iter()
+        .map(|s| s.material)
+        .chain(planes.iter().map(|p| p.material))
+        .collect();
     Ok(Scene {
         inv_radius,
         light_err,
+        prim_material,
         file: ctx.file.to_string(),
         render,
         camera,
@@ -841,11 +850,7 @@ impl Scene {
     /// Material of primitive `id`.
     #[inline]
     pub fn material_of(&self, id: u32) -> &Material {
-        let m = match self.geometry.prim(id) {
-            Prim::Sphere(i) => self.spheres[i].material,
-            Prim::Plane(j) => self.planes[j].material,
-        };
-        &self.materials[m]
+        &self.materials[self.prim_material[id as usize]]
     }
 
     /// A copy with a different image size (the camera's aspect follows).
