@@ -126,7 +126,7 @@ pub struct Scene {
     /// `1 / radius` of each sphere, in f32.
     pub inv_radius: Vec<f32>,
     /// Each light's offset-bound constants ([`Scene::light_point_err`]).
-    pub light_err: Vec<LightErr>,
+    pub(crate) light_err: Vec<LightErr>,
     /// The material index of each primitive id (spheres, then planes), for
     /// [`Scene::material_of`]: one load instead of decoding the id and reading the object.
     prim_material: Vec<usize>,
@@ -137,11 +137,11 @@ pub struct Scene {
 /// centre's largest magnitude, `k1` the radius), or `max|y| + max|y − anchor|` for a huge
 /// sphere anchored at its surface.
 #[derive(Clone, Copy, Debug)]
-pub struct LightErr {
-    pub surface_anchor: bool,
-    pub anchor: Vec3,
-    pub k0: f32,
-    pub k1: f32,
+pub(crate) struct LightErr {
+    pub(crate) surface_anchor: bool,
+    pub(crate) anchor: Vec3,
+    pub(crate) k0: f32,
+    pub(crate) k1: f32,
 }
 
 // ---- the file format (serde) ------------------------------------------------------------
