@@ -256,7 +256,8 @@ impl PendingBatch {
         self.packets.truncate(self.len.div_ceil(LANES));
     }
 
-    #[inline]
+    /// Contribution `i` (the lane tests read the batch back with it).
+    #[cfg(test)]
     fn get(&self, i: usize) -> Pending {
         assert!(i < self.len, "pending {i} of {}", self.len);
         let (pack, l) = (&self.packets[i / LANES], i % LANES);
@@ -550,54 +551,41 @@ fn resolve(
         return;
     }
     occlude_wave(tracer, rays, blocked, &mut out.rays);
-    if !record {
-        // A packet at a time, its fields read as arrays, in the same order as below.
-        assert_eq!(blocked.len(), pending.len);
-        let bits = |v: f32x8| bytemuck::cast::<f32x8, [u32; LANES]>(v);
-        for (pack, blocked) in pending.packets.iter().zip(blocked.chunks(LANES)) {
-            let (target, splat) = (bits(pack.target), bits(pack.splat));
-            let [vx, vy, vz] = pack.value.map(|v| v.to_array());
-            for (l, &b) in blocked.iter().enumerate() {
-                if b {
-                    continue;
-                }
-                let value = Vec3::new(vx[l], vy[l], vz[l]);
-                if splat[l] != 0 {
-                    out.splats.push(Splat {
-                        pixel: target[l],
-                        value,
-                    });
-                } else {
-                    out.values[target[l] as usize] += value;
-                }
+    // A packet at a time, its fields read as arrays, in the order the contributions were
+    // queued.
+    assert_eq!(blocked.len(), pending.len);
+    let bits = |v: f32x8| bytemuck::cast::<f32x8, [u32; LANES]>(v);
+    for (pack, blocked) in pending.packets.iter().zip(blocked.chunks(LANES)) {
+        let (target, splat) = (bits(pack.target), bits(pack.splat));
+        let [vx, vy, vz] = pack.value.map(|v| v.to_array());
+        for (l, &b) in blocked.iter().enumerate() {
+            if b {
+                continue;
+            }
+            let value = Vec3::new(vx[l], vy[l], vz[l]);
+            if splat[l] != 0 {
+                out.splats.push(Splat {
+                    pixel: target[l],
+                    value,
+                });
+            } else {
+                out.values[target[l] as usize] += value;
+            }
+            if record {
+                let weight = pack.weight.as_array()[l];
+                out.records.push(StrategyRecord {
+                    strategy: bits(pack.strategy)[l],
+                    target: target[l],
+                    splat: splat[l] != 0,
+                    weighted: value,
+                    unweighted: if weight > 0.0 {
+                        value / weight
+                    } else {
+                        Vec3::ZERO
+                    },
+                });
             }
         }
-        return;
-    }
-    for (i, &b) in blocked.iter().enumerate() {
-        let p = &pending.get(i);
-        if b {
-            continue;
-        }
-        if p.splat {
-            out.splats.push(Splat {
-                pixel: p.target,
-                value: p.value,
-            });
-        } else {
-            out.values[p.target as usize] += p.value;
-        }
-        out.records.push(StrategyRecord {
-            strategy: p.strategy,
-            target: p.target,
-            splat: p.splat,
-            weighted: p.value,
-            unweighted: if p.weight > 0.0 {
-                p.value / p.weight
-            } else {
-                Vec3::ZERO
-            },
-        });
     }
 }
 
