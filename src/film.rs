@@ -6,7 +6,7 @@
 
 use glam::{DVec3, Vec3};
 
-use crate::integrator::{SPLAT_BANDS, TileSamples, strategy_count, strategy_of};
+use crate::integrator::{TileSamples, strategy_count, strategy_of};
 
 /// Per-strategy images: weighted and unweighted sums, camera-side and splatted.
 #[derive(Clone, Debug)]
@@ -38,41 +38,6 @@ pub struct Film {
     pub strategies: Option<StrategyFilms>,
 }
 
-/// A band of whole image rows of a film, starting at row `y0`.
-struct Band<'a> {
-    y0: usize,
-    width: usize,
-    sum: &'a mut [DVec3],
-    sum2: &'a mut [DVec3],
-    count: &'a mut [u32],
-}
-
-impl Band<'_> {
-    /// Adds a tile lying in this band; returns the number of invalid samples dropped.
-    fn add_tile(&mut self, t: &TileSamples) -> u64 {
-        let mut invalid = 0;
-        let mut k = 0;
-        for py in 0..t.tile.h as usize {
-            for px in 0..t.tile.w as usize {
-                let i = (t.tile.y0 as usize + py - self.y0) * self.width + t.tile.x0 as usize + px;
-                for _ in 0..t.n {
-                    let v = t.values[k];
-                    k += 1;
-                    if !v.is_finite() {
-                        invalid += 1;
-                        continue;
-                    }
-                    let v = v.as_dvec3();
-                    self.sum[i] += v;
-                    self.sum2[i] += v * v;
-                    self.count[i] += 1;
-                }
-            }
-        }
-        invalid
-    }
-}
-
 impl Film {
     pub fn new(width: u32, height: u32) -> Film {
         let n = width as usize * height as usize;
@@ -101,53 +66,40 @@ impl Film {
         self
     }
 
-    /// Pixels per band of the splat buffer (the last band may be shorter), as
-    /// [`TileSamples::group_splats`] takes it.
-    pub fn splat_band_pixels(&self) -> u32 {
-        (self.splat.len().div_ceil(SPLAT_BANDS) as u32).max(1)
-    }
-
-    /// Adds what tiles contribute beyond their own pixels: splats onto any pixel, the light
-    /// subpath count, and per-strategy records, in the order given. Each tile's splats
-    /// must be grouped ([`TileSamples::group_splats`] with [`Film::splat_band_pixels`]);
-    /// the bands are added in parallel (on the current rayon pool), each pixel's splats in
-    /// tile order and then in the order they were made, so the sums do not depend on the
-    /// thread count.
-    pub fn add_splats(&mut self, tiles: &[&TileSamples]) {
-        use rayon::prelude::*;
-        let band_pixels = self.splat_band_pixels() as usize;
-        for t in tiles {
-            assert!(
-                t.splat_bands.len() == SPLAT_BANDS + 1
-                    && *t.splat_bands.last().expect("bands") as usize == t.splats.len(),
-                "a tile's splats were not grouped"
-            );
-        }
-        let invalid: u64 = self
-            .splat
-            .par_chunks_mut(band_pixels)
-            .enumerate()
-            .map(|(b, band)| {
-                let lo = b * band_pixels;
-                let mut invalid = 0;
-                for t in tiles {
-                    let range = t.splat_bands[b] as usize..t.splat_bands[b + 1] as usize;
-                    for s in &t.splats[range] {
-                        if s.value.is_finite() {
-                            band[s.pixel as usize - lo] += s.value.as_dvec3();
-                        } else {
-                            invalid += 1;
-                        }
+    /// Adds everything tile `t` made: its samples to its own pixels, its splats to theirs
+    /// in the order they were made, its light subpath count and its strategy records;
+    /// NaN/inf samples and splats are counted and dropped. A render adds a pass's tiles in
+    /// tile order ([`crate::render`]), so every pixel's sums depend on nothing but the
+    /// samples.
+    pub fn add_tile(&mut self, t: &TileSamples) {
+        let w = self.width as usize;
+        let mut k = 0;
+        for py in 0..t.tile.h as usize {
+            for px in 0..t.tile.w as usize {
+                let i = (t.tile.y0 as usize + py) * w + t.tile.x0 as usize + px;
+                for _ in 0..t.n {
+                    let v = t.values[k];
+                    k += 1;
+                    if !v.is_finite() {
+                        self.invalid += 1;
+                        continue;
                     }
+                    let v = v.as_dvec3();
+                    self.sum[i] += v;
+                    self.sum2[i] += v * v;
+                    self.count[i] += 1;
                 }
-                invalid
-            })
-            .sum();
-        self.invalid += invalid;
-        for t in tiles {
-            self.light_paths += t.light_paths;
-            self.add_records(t);
+            }
         }
+        for s in &t.splats {
+            if s.value.is_finite() {
+                self.splat[s.pixel as usize] += s.value.as_dvec3();
+            } else {
+                self.invalid += 1;
+            }
+        }
+        self.light_paths += t.light_paths;
+        self.add_records(t);
     }
 
     /// Adds a tile's per-strategy records (if the film keeps strategy images).
@@ -223,43 +175,6 @@ impl Film {
         self.count[i] += 1;
     }
 
-    /// Adds many tiles, in parallel over bands of `rows` image rows; `tiles` must be sorted by
-    /// `y0` and each tile must lie within one band. Within a pixel, samples are added in the
-    /// order of `tiles`, so the result is the same as adding them one by one.
-    pub fn add_tiles(&mut self, tiles: &[&TileSamples], rows: u32) {
-        use rayon::prelude::*;
-        let w = self.width as usize;
-        let rows = rows as usize;
-        let chunk = rows * w;
-        let bands: Vec<Band> = self
-            .sum
-            .chunks_mut(chunk)
-            .zip(self.sum2.chunks_mut(chunk))
-            .zip(self.count.chunks_mut(chunk))
-            .enumerate()
-            .map(|(b, ((sum, sum2), count))| Band {
-                y0: b * rows,
-                width: w,
-                sum,
-                sum2,
-                count,
-            })
-            .collect();
-        let invalid: u64 = bands
-            .into_par_iter()
-            .map(|mut band| {
-                let lo = band.y0 as u32;
-                let hi = lo + rows as u32;
-                tiles
-                    .iter()
-                    .filter(|t| t.tile.y0 >= lo && t.tile.y0 < hi)
-                    .map(|t| band.add_tile(t))
-                    .sum::<u64>()
-            })
-            .sum();
-        self.invalid += invalid;
-    }
-
     pub fn len(&self) -> usize {
         self.count.len()
     }
@@ -307,6 +222,22 @@ impl Film {
         let max = self.count.iter().copied().max().unwrap_or(0);
         (min, max, self.count.iter().map(|&c| c as u64).sum())
     }
+
+    /// The bits of every sum and count, for tests that two films were added up alike.
+    #[cfg(test)]
+    pub(crate) fn bits(&self) -> Vec<u64> {
+        let v3 = |v: &DVec3| v.to_array().map(f64::to_bits);
+        let mut b: Vec<u64> = self
+            .sum
+            .iter()
+            .chain(&self.sum2)
+            .chain(&self.splat)
+            .flat_map(v3)
+            .collect();
+        b.extend(self.count.iter().map(|&c| c as u64));
+        b.extend([self.invalid, self.light_paths]);
+        b
+    }
 }
 
 #[cfg(test)]
@@ -339,92 +270,5 @@ mod tests {
         assert_eq!(f.count(0), 1);
         assert_eq!(f.mean(0), DVec3::ONE);
         assert_eq!(f.sample_counts(), (0, 1, 1));
-    }
-
-    /// Splats added by bands in parallel sum, bit for bit, to the same pixels as added one
-    /// at a time in tile order, on any number of threads; non-finite ones are counted.
-    #[test]
-    fn banded_splats_add_in_the_order_they_were_made() {
-        use crate::integrator::{Splat, Tile};
-        use crate::rng::Rng;
-        // 37 × 11 pixels: bands of 51 pixels, the last one shorter.
-        let (w, h) = (37u32, 11u32);
-        let mut rng = Rng::seeded(5);
-        let mut tiles: Vec<TileSamples> = (0..6)
-            .map(|k| {
-                let mut t = TileSamples::default();
-                t.reset(
-                    Tile {
-                        x0: 0,
-                        y0: 0,
-                        w: 1,
-                        h: 1,
-                    },
-                    0,
-                    1,
-                );
-                t.light_paths = 10 + k;
-                // Clustered pixels (many splats per pixel) and values of very different
-                // sizes, so the order of additions shows in the sums.
-                for _ in 0..3000 {
-                    let pixel = if rng.f32() < 0.5 {
-                        rng.below(7) as u32 * 50
-                    } else {
-                        rng.below((w * h) as usize) as u32
-                    };
-                    let x = rng.f32();
-                    let value = if x < 0.01 {
-                        Vec3::new(f32::NAN, 1.0, 1.0)
-                    } else {
-                        Vec3::new(x, x * x, 1.0 / (x + 1e-3)) * [1e-18, 1.0, 1e18][rng.below(3)]
-                    };
-                    t.splats.push(Splat { pixel, value });
-                }
-                t
-            })
-            .collect();
-        let mut want = vec![DVec3::ZERO; (w * h) as usize];
-        let mut invalid = 0;
-        for t in &tiles {
-            for s in &t.splats {
-                if s.value.is_finite() {
-                    want[s.pixel as usize] += s.value.as_dvec3();
-                } else {
-                    invalid += 1;
-                }
-            }
-        }
-        assert!(invalid > 100);
-        let mut film = Film::new(w, h);
-        let band = film.splat_band_pixels();
-        assert_eq!(band, 51);
-        for t in &mut tiles {
-            t.group_splats(band);
-            assert!(
-                t.splats
-                    .windows(2)
-                    .all(|p| p[0].pixel / band <= p[1].pixel / band)
-            );
-        }
-        for threads in [1, 3] {
-            let pool = rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .build()
-                .expect("pool");
-            let mut f = Film::new(w, h);
-            let refs: Vec<&TileSamples> = tiles.iter().collect();
-            pool.install(|| f.add_splats(&refs));
-            assert_eq!(f.invalid, invalid, "{threads} threads");
-            assert_eq!(f.light_paths, 10 + 11 + 12 + 13 + 14 + 15);
-            for (i, (a, b)) in f.splat.iter().zip(&want).enumerate() {
-                assert_eq!(
-                    a.to_array().map(f64::to_bits),
-                    b.to_array().map(f64::to_bits),
-                    "pixel {i}"
-                );
-            }
-            film = f;
-        }
-        assert!(film.splat.iter().filter(|v| **v != DVec3::ZERO).count() > 300);
     }
 }

@@ -1,15 +1,14 @@
 //! Rendering a scene: tiles × passes of samples, in parallel, into a [`Film`].
 //!
 //! The image is cut into 16×16 tiles; samples are taken in passes of a few per pixel, each
-//! pass a parallel loop over tiles whose results are added to the film in tile order.
-//! Because every sample owns its random stream and is added in sample order, the image
-//! depends only on (scene, settings, seed, number of samples): not on the thread count, the
-//! pass size, or the backend.
+//! pass a parallel loop over tiles whose results are added to the film in tile order as
+//! they complete ([`InOrder`]). Because every sample owns its random stream and is added in
+//! sample order, the image depends only on (scene, settings, seed, number of samples): not
+//! on the thread count, the pass size, or the backend.
 
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::time::Instant;
-
-use rayon::prelude::*;
 
 use crate::film::Film;
 use crate::integrator::bdpt::{self, BdptConfig};
@@ -107,6 +106,117 @@ pub fn tiles(width: u32, height: u32) -> Vec<Tile> {
     v
 }
 
+/// A pass's tile results, added to the film in tile order as they complete: the worker
+/// that finishes the next tile in order adds it and every later one already finished; a
+/// worker that finds another adding leaves its tile to that one, which looks again once it
+/// is done. So the film's sums are those of adding the tiles one by one in order (whatever
+/// the thread count and timing), each tile is added while its results are still in cache,
+/// and only the tiles in flight hold buffers.
+struct InOrder<'f> {
+    queue: Mutex<Queue>,
+    sink: Mutex<Sink<'f>>,
+}
+
+struct Queue {
+    /// The first tile not yet added.
+    next: usize,
+    /// Finished tiles waiting for an earlier one, with whether they completed.
+    done: Vec<Option<(TileSamples, bool)>>,
+    spare: Vec<TileSamples>,
+}
+
+struct Sink<'f> {
+    film: &'f mut Film,
+    rays: RayCounts,
+    /// Every tile added so far completed (none was stopped early).
+    complete: bool,
+}
+
+/// What a pass left behind ([`InOrder::into_parts`]).
+struct Merged {
+    rays: RayCounts,
+    complete: bool,
+    spare: Vec<TileSamples>,
+}
+
+impl<'f> InOrder<'f> {
+    fn new(tiles: usize, film: &'f mut Film, spare: Vec<TileSamples>) -> Self {
+        InOrder {
+            queue: Mutex::new(Queue {
+                next: 0,
+                done: (0..tiles).map(|_| None).collect(),
+                spare,
+            }),
+            sink: Mutex::new(Sink {
+                film,
+                rays: RayCounts::default(),
+                complete: true,
+            }),
+        }
+    }
+
+    fn queue(&self) -> std::sync::MutexGuard<'_, Queue> {
+        self.queue.lock().expect("a render worker panicked")
+    }
+
+    /// A result buffer for the next tile.
+    fn buffer(&self) -> TileSamples {
+        self.queue().spare.pop().unwrap_or_default()
+    }
+
+    /// The next tile in order, if it has finished.
+    fn take_next(&self) -> Option<(TileSamples, bool)> {
+        let mut q = self.queue();
+        let next = q.next;
+        let t = q.done.get_mut(next)?.take()?;
+        q.next += 1;
+        Some(t)
+    }
+
+    fn next_is_done(&self) -> bool {
+        let q = self.queue();
+        q.done.get(q.next).is_some_and(Option::is_some)
+    }
+
+    /// Hands in tile `i`'s results (`complete` unless the render was stopped in it).
+    fn finish(&self, i: usize, out: TileSamples, complete: bool) {
+        self.queue().done[i] = Some((out, complete));
+        // `try_lock` fails only while another worker adds; it looks again after letting go
+        // (below), after this tile was handed in, so no finished tile is left behind.
+        while let Ok(mut sink) = self.sink.try_lock() {
+            while let Some((t, ok)) = self.take_next() {
+                if ok {
+                    sink.film.add_tile(&t);
+                    sink.rays.add(&t.rays);
+                } else {
+                    sink.complete = false;
+                }
+                self.queue().spare.push(t);
+            }
+            drop(sink);
+            if !self.next_is_done() {
+                break;
+            }
+        }
+    }
+
+    /// The pass's ray counts, whether every tile completed, and the buffers for the next.
+    fn into_parts(self) -> Merged {
+        let q = self.queue.into_inner().expect("a render worker panicked");
+        let sink = self.sink.into_inner().expect("a render worker panicked");
+        assert_eq!(
+            q.next,
+            q.done.len(),
+            "every tile is added before the pass ends"
+        );
+        Merged {
+            rays: sink.rays,
+            complete: sink.complete,
+            spare: q.spare,
+        }
+    }
+}
+
 /// CPU seconds used by this process so far (Linux: /proc/self/stat), if known.
 pub fn process_cpu_seconds() -> Option<f64> {
     let stat = std::fs::read_to_string("/proc/self/stat").ok()?;
@@ -163,7 +273,6 @@ pub fn render_observed(
     if let Some(len) = job.strategies {
         film = film.with_strategies(len.min(job.pt.max_depth));
     }
-    let band_pixels = film.splat_band_pixels();
     let bcfg = job.bdpt_config();
     let mut rays = RayCounts::default();
     let pixels = w as u64 * h as u64;
@@ -179,8 +288,8 @@ pub fn render_observed(
     let cpu0 = process_cpu_seconds();
     let mut spp = 0u32;
     let mut interrupted = false;
-    // One result buffer per tile, reused by every pass.
-    let mut results: Vec<TileSamples> = tiles.iter().map(|_| TileSamples::default()).collect();
+    // Result buffers, one per tile in flight, reused from tile to tile and pass to pass.
+    let mut spare: Vec<TileSamples> = Vec::new();
     loop {
         let n = match job.budget {
             Budget::Spp(target) => per_pass.min(target - spp),
@@ -206,42 +315,35 @@ pub fn render_observed(
         if n == 0 {
             break;
         }
-        let completed: Vec<bool> = pool.install(|| {
-            tiles
-                .par_iter()
-                .zip(results.par_iter_mut())
-                .map(|(&t, out)| {
-                    let tr = tracer.as_ref();
-                    let r = match job.method {
-                        Method::Pt => {
-                            pt::render_tile(scene, tr, &job.pt, t, spp, n, job.seed, stop, out)
-                        }
-                        Method::Lt | Method::Bdpt => {
-                            bdpt::render_tile(scene, tr, &bcfg, t, spp, n, job.seed, stop, out)
-                        }
-                    };
-                    if r.is_some() {
-                        out.group_splats(band_pixels);
-                        let d = done.fetch_add((t.w * t.h * n) as u64, Ordering::Relaxed);
-                        progress(d + (t.w * t.h * n) as u64, total);
+        let merge = InOrder::new(tiles.len(), &mut film, std::mem::take(&mut spare));
+        let next_tile = AtomicUsize::new(0);
+        pool.broadcast(|_| {
+            // Tiles in order, to whichever worker is free: they complete nearly in order,
+            // so few wait for an earlier one before they can be added.
+            loop {
+                let i = next_tile.fetch_add(1, Ordering::Relaxed);
+                let Some(&t) = tiles.get(i) else { break };
+                let mut out = merge.buffer();
+                let tr = tracer.as_ref();
+                let r = match job.method {
+                    Method::Pt => {
+                        pt::render_tile(scene, tr, &job.pt, t, spp, n, job.seed, stop, &mut out)
                     }
-                    r.is_some()
-                })
-                .collect()
+                    Method::Lt | Method::Bdpt => {
+                        bdpt::render_tile(scene, tr, &bcfg, t, spp, n, job.seed, stop, &mut out)
+                    }
+                };
+                if r.is_some() {
+                    let d = done.fetch_add((t.w * t.h * n) as u64, Ordering::Relaxed);
+                    progress(d + (t.w * t.h * n) as u64, total);
+                }
+                merge.finish(i, out, r.is_some());
+            }
         });
-        let finished: Vec<&TileSamples> = results
-            .iter()
-            .zip(&completed)
-            .filter_map(|(r, &c)| c.then_some(r))
-            .collect();
-        pool.install(|| {
-            film.add_tiles(&finished, TILE);
-            film.add_splats(&finished);
-        });
-        for r in &finished {
-            rays.add(&r.rays);
-        }
-        if completed.iter().any(|&c| !c) {
+        let merged = merge.into_parts();
+        spare = merged.spare;
+        rays.add(&merged.rays);
+        if !merged.complete {
             interrupted = true;
             break;
         }
@@ -272,4 +374,111 @@ pub fn render_observed(
         interrupted,
         spp,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::integrator::Splat;
+    use crate::rng::Rng;
+    use glam::Vec3;
+
+    /// The results of every tile of a `w × h` film: random samples (some NaN), and splats
+    /// clustered on a few pixels with values of very different sizes, so that the order in
+    /// which a pixel's additions come shows in its sums.
+    fn random_results(w: u32, h: u32, n: u32) -> Vec<TileSamples> {
+        let mut rng = Rng::seeded(7);
+        let value = |rng: &mut Rng| {
+            let x = rng.f32();
+            if x < 0.01 {
+                Vec3::new(f32::NAN, 1.0, 1.0)
+            } else {
+                Vec3::new(x, x * x, 1.0 / (x + 1e-3)) * [1e-18, 1.0, 1e18][rng.below(3)]
+            }
+        };
+        tiles(w, h)
+            .into_iter()
+            .enumerate()
+            .map(|(k, t)| {
+                let mut out = TileSamples::default();
+                out.reset(t, 0, n);
+                for v in out.values.iter_mut() {
+                    *v = value(&mut rng);
+                }
+                for _ in 0..500 {
+                    let pixel = if rng.f32() < 0.5 {
+                        rng.below(5) as u32 * 97
+                    } else {
+                        rng.below((w * h) as usize) as u32
+                    };
+                    let value = value(&mut rng);
+                    out.splats.push(Splat { pixel, value });
+                }
+                out.light_paths = 10 + k as u64;
+                out
+            })
+            .collect()
+    }
+
+    /// Tiles handed to [`InOrder`] in any order, from any number of threads, leave the film
+    /// with the sums, bit for bit, of adding them one by one in tile order; a tile that did
+    /// not complete is left out and reported.
+    #[test]
+    fn tiles_are_added_in_tile_order_whatever_order_they_finish_in() {
+        let (w, h, n) = (70u32, 37u32, 3u32);
+        let results = random_results(w, h, n);
+        assert_eq!(results.len(), 15);
+        let mut want = Film::new(w, h);
+        for t in &results {
+            want.add_tile(t);
+        }
+        assert!(want.invalid > 20, "some NaN samples and splats are dropped");
+        // One thread, in reverse order: nothing can be added until tile 0 comes.
+        let mut film = Film::new(w, h);
+        let merge = InOrder::new(results.len(), &mut film, Vec::new());
+        for (i, t) in results.iter().enumerate().rev() {
+            merge.finish(i, t.clone(), true);
+            assert_eq!(merge.queue().next, if i == 0 { results.len() } else { 0 });
+        }
+        let merged = merge.into_parts();
+        assert!(merged.complete);
+        assert_eq!(merged.spare.len(), results.len());
+        assert_eq!(film.bits(), want.bits());
+        // Four threads, each tile finished after a random pause.
+        for round in 0..4u64 {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(4)
+                .build()
+                .expect("pool");
+            let mut film = Film::new(w, h);
+            let merge = InOrder::new(results.len(), &mut film, Vec::new());
+            let next = AtomicUsize::new(0);
+            pool.broadcast(|_| {
+                loop {
+                    let i = next.fetch_add(1, Ordering::Relaxed);
+                    let Some(t) = results.get(i) else { break };
+                    let mut rng = Rng::stream(round, i as u64, 0);
+                    std::thread::sleep(std::time::Duration::from_micros(rng.below(300) as u64));
+                    merge.finish(i, t.clone(), true);
+                }
+            });
+            let merged = merge.into_parts();
+            assert!(merged.complete);
+            assert_eq!(film.bits(), want.bits(), "round {round}");
+        }
+        // Tile 4 stopped early: the others are added, it is not, and the pass reports it.
+        let mut want = Film::new(w, h);
+        for (i, t) in results.iter().enumerate() {
+            if i != 4 {
+                want.add_tile(t);
+            }
+        }
+        let mut film = Film::new(w, h);
+        let merge = InOrder::new(results.len(), &mut film, Vec::new());
+        for (i, t) in results.iter().enumerate() {
+            merge.finish(i, t.clone(), i != 4);
+        }
+        assert!(!merge.into_parts().complete);
+        assert_eq!(film.bits(), want.bits());
+    }
 }

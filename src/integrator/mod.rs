@@ -118,12 +118,8 @@ pub struct TileSamples {
     pub n: u32,
     pub values: Vec<Vec3>,
     pub rays: RayCounts,
-    /// Splats in the order they were made; after [`TileSamples::group_splats`], grouped by
-    /// film band (in that order within each band).
+    /// Splats in the order they were made.
     pub splats: Vec<Splat>,
-    /// Band `b`'s splats are `splats[splat_bands[b] .. splat_bands[b + 1]]` (empty until
-    /// the splats are grouped).
-    pub splat_bands: Vec<u32>,
     /// Light subpaths traced (one per sample of a bidirectional method, none for PT).
     pub light_paths: u64,
     pub records: Vec<StrategyRecord>,
@@ -131,8 +127,9 @@ pub struct TileSamples {
 
 impl TileSamples {
     /// Empties `self` for samples `first .. first + n` of `tile`, keeping its buffers: a
-    /// render reuses one per tile from pass to pass, so a pass neither allocates nor
-    /// page-faults its results' memory afresh.
+    /// render reuses the few it needs (one per tile in flight) from tile to tile, so it
+    /// neither allocates nor page-faults its results' memory afresh, and writes it while
+    /// it is still in cache.
     pub fn reset(&mut self, tile: Tile, first: u32, n: u32) {
         self.tile = tile;
         self.first = first;
@@ -142,55 +139,10 @@ impl TileSamples {
             .resize((tile.w * tile.h * n) as usize, Vec3::ZERO);
         self.rays = RayCounts::default();
         self.splats.clear();
-        self.splat_bands.clear();
         self.light_paths = 0;
         self.records.clear();
     }
-
-    /// Groups the splats by the film band of their pixel, `SPLAT_BANDS` bands of
-    /// `band_pixels` pixels each, keeping their order within a band (a stable counting
-    /// sort): so that [`crate::film::Film::add_splats`] can add the bands in parallel and
-    /// still add every pixel's splats in the order they were made.
-    pub fn group_splats(&mut self, band_pixels: u32) {
-        let band = |s: &Splat| (s.pixel / band_pixels.max(1)) as usize;
-        let starts = &mut self.splat_bands;
-        starts.clear();
-        starts.resize(SPLAT_BANDS + 1, 0);
-        for s in &self.splats {
-            starts[band(s).min(SPLAT_BANDS - 1) + 1] += 1;
-        }
-        for b in 0..SPLAT_BANDS {
-            starts[b + 1] += starts[b];
-        }
-        let mut at: [u32; SPLAT_BANDS] = std::array::from_fn(|b| starts[b]);
-        // Grouped in a buffer the worker thread keeps, then copied back: a second buffer
-        // per tile would be fresh memory (page faults) in the first two passes.
-        GROUPED.with(|g| {
-            let mut grouped = g.borrow_mut();
-            grouped.clear();
-            grouped.resize(
-                self.splats.len(),
-                Splat {
-                    pixel: 0,
-                    value: Vec3::ZERO,
-                },
-            );
-            for s in &self.splats {
-                let k = &mut at[band(s).min(SPLAT_BANDS - 1)];
-                grouped[*k as usize] = *s;
-                *k += 1;
-            }
-            self.splats.copy_from_slice(&grouped);
-        });
-    }
 }
-
-thread_local! {
-    static GROUPED: std::cell::RefCell<Vec<Splat>> = const { std::cell::RefCell::new(Vec::new()) };
-}
-
-/// Bands of the film that tiles' splats are grouped by and added in parallel.
-pub const SPLAT_BANDS: usize = 8;
 
 /// Integration method.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
