@@ -6,7 +6,7 @@
 
 use glam::{DVec3, Vec3};
 
-use crate::integrator::{TileSamples, strategy_count, strategy_of};
+use crate::integrator::{Splat, TileSamples, strategy_count, strategy_of};
 
 /// Per-strategy images: weighted and unweighted sums, camera-side and splatted.
 #[derive(Clone, Debug)]
@@ -36,6 +36,75 @@ pub struct Film {
     /// Light subpaths traced (for a bidirectional method: one per pixel sample).
     pub light_paths: u64,
     pub strategies: Option<StrategyFilms>,
+}
+
+/// A band of whole rows of a [`Film`] (pixels `lo ..`, row-major), from [`Film::bands`].
+pub struct FilmBand<'a> {
+    lo: usize,
+    width: usize,
+    sum: &'a mut [DVec3],
+    sum2: &'a mut [DVec3],
+    count: &'a mut [u32],
+    splat: &'a mut [DVec3],
+    /// The strategy images, in the film's only band when it keeps them.
+    strategies: Option<&'a mut StrategyFilms>,
+    /// NaN/inf samples and splats dropped here.
+    pub invalid: u64,
+}
+
+impl FilmBand<'_> {
+    /// Adds tile `t`'s samples if the tile lies in this band, and `splats` (those of `t`
+    /// that land in this band, in the order they were made); with strategy images, also
+    /// the tile's records.
+    pub fn add(&mut self, t: &TileSamples, splats: &[Splat]) {
+        let w = self.width;
+        let first = t.tile.y0 as usize * w;
+        if first >= self.lo && first < self.lo + self.count.len() {
+            let mut k = 0;
+            for py in 0..t.tile.h as usize {
+                for px in 0..t.tile.w as usize {
+                    let i = first + py * w + t.tile.x0 as usize + px - self.lo;
+                    for _ in 0..t.n {
+                        let v = t.values[k];
+                        k += 1;
+                        if !v.is_finite() {
+                            self.invalid += 1;
+                            continue;
+                        }
+                        let v = v.as_dvec3();
+                        self.sum[i] += v;
+                        self.sum2[i] += v * v;
+                        self.count[i] += 1;
+                    }
+                }
+            }
+        }
+        for s in splats {
+            if s.value.is_finite() {
+                self.splat[s.pixel as usize - self.lo] += s.value.as_dvec3();
+            } else {
+                self.invalid += 1;
+            }
+        }
+        if let Some(st) = &mut self.strategies {
+            for r in &t.records {
+                let i = r.strategy as usize;
+                if i >= st.weighted.len() || !r.weighted.is_finite() || !r.unweighted.is_finite() {
+                    continue;
+                }
+                let pixel = if r.splat {
+                    r.target as usize
+                } else {
+                    let p = (r.target / t.n) as usize;
+                    (t.tile.y0 as usize + p / t.tile.w as usize) * w
+                        + t.tile.x0 as usize
+                        + p % t.tile.w as usize
+                };
+                st.weighted[i][pixel] += r.weighted.as_dvec3();
+                st.unweighted[i][pixel] += r.unweighted.as_dvec3();
+            }
+        }
+    }
 }
 
 impl Film {
@@ -69,60 +138,50 @@ impl Film {
     /// Adds everything tile `t` made: its samples to its own pixels, its splats to theirs
     /// in the order they were made, its light subpath count and its strategy records;
     /// NaN/inf samples and splats are counted and dropped. A render adds a pass's tiles in
-    /// tile order ([`crate::render`]), so every pixel's sums depend on nothing but the
-    /// samples.
+    /// tile order, band by band in parallel ([`Film::bands`]), which sums every pixel as
+    /// this does.
     pub fn add_tile(&mut self, t: &TileSamples) {
-        let w = self.width as usize;
-        let mut k = 0;
-        for py in 0..t.tile.h as usize {
-            for px in 0..t.tile.w as usize {
-                let i = (t.tile.y0 as usize + py) * w + t.tile.x0 as usize + px;
-                for _ in 0..t.n {
-                    let v = t.values[k];
-                    k += 1;
-                    if !v.is_finite() {
-                        self.invalid += 1;
-                        continue;
-                    }
-                    let v = v.as_dvec3();
-                    self.sum[i] += v;
-                    self.sum2[i] += v * v;
-                    self.count[i] += 1;
-                }
-            }
-        }
-        for s in &t.splats {
-            if s.value.is_finite() {
-                self.splat[s.pixel as usize] += s.value.as_dvec3();
-            } else {
-                self.invalid += 1;
-            }
-        }
+        let len = self.len();
+        let mut all = self.bands(len);
+        all[0].add(t, &t.splats);
+        let invalid = all[0].invalid;
+        drop(all);
+        self.invalid += invalid;
         self.light_paths += t.light_paths;
-        self.add_records(t);
     }
 
-    /// Adds a tile's per-strategy records (if the film keeps strategy images).
-    fn add_records(&mut self, t: &TileSamples) {
-        if let Some(st) = &mut self.strategies {
-            let w = self.width as usize;
-            for r in &t.records {
-                let i = r.strategy as usize;
-                if i >= st.weighted.len() || !r.weighted.is_finite() || !r.unweighted.is_finite() {
-                    continue;
-                }
-                let pixel = if r.splat {
-                    r.target as usize
-                } else {
-                    let p = (r.target / t.n) as usize;
-                    (t.tile.y0 as usize + p / t.tile.w as usize) * w
-                        + t.tile.x0 as usize
-                        + p % t.tile.w as usize
-                };
-                st.weighted[i][pixel] += r.weighted.as_dvec3();
-                st.unweighted[i][pixel] += r.unweighted.as_dvec3();
-            }
-        }
+    /// The film cut into bands of `pixels` pixels each (whole rows, in order; the last band
+    /// may be shorter), which tiles can be added to independently: each band takes every
+    /// tile's samples and splats that land in it ([`FilmBand::add`]). With strategy images
+    /// there is one band, as their records land anywhere. Dropped samples are counted in
+    /// each band's `invalid`, for the caller to add to the film's; so is the light subpath
+    /// count.
+    pub fn bands(&mut self, pixels: usize) -> Vec<FilmBand<'_>> {
+        let width = self.width as usize;
+        let n = self.count.len();
+        let pixels = if self.strategies.is_some() {
+            n.max(1)
+        } else {
+            pixels.max(1)
+        };
+        let mut strategies = self.strategies.as_mut();
+        self.sum
+            .chunks_mut(pixels)
+            .zip(self.sum2.chunks_mut(pixels))
+            .zip(self.count.chunks_mut(pixels))
+            .zip(self.splat.chunks_mut(pixels))
+            .enumerate()
+            .map(|(b, (((sum, sum2), count), splat))| FilmBand {
+                lo: b * pixels,
+                width,
+                sum,
+                sum2,
+                count,
+                splat,
+                strategies: strategies.take(),
+                invalid: 0,
+            })
+            .collect()
     }
 
     /// The factor that turns a pixel's splat sum into radiance: pixels / light subpaths.

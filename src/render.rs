@@ -6,11 +6,11 @@
 //! sample order, the image depends only on (scene, settings, seed, number of samples): not
 //! on the thread count, the pass size, or the backend.
 
-use std::sync::Mutex;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
-use crate::film::Film;
+use crate::film::{Film, FilmBand};
 use crate::integrator::bdpt::{self, BdptConfig};
 use crate::integrator::mis::MisMode;
 use crate::integrator::pt::{self, PtConfig};
@@ -106,52 +106,90 @@ pub fn tiles(width: u32, height: u32) -> Vec<Tile> {
     v
 }
 
-/// A pass's tile results, added to the film in tile order as they complete: the worker
-/// that finishes the next tile in order adds it and every later one already finished; a
-/// worker that finds another adding leaves its tile to that one, which looks again once it
-/// is done. So the film's sums are those of adding the tiles one by one in order (whatever
-/// the thread count and timing), each tile is added while its results are still in cache,
-/// and only the tiles in flight hold buffers.
+/// Most bands the film is cut into for adding a pass's tiles ([`InOrder`]).
+const MAX_BANDS: u32 = 64;
+
+/// A pass's tile results, added to the film in tile order as they complete, band by band
+/// of the film ([`Film::bands`]: whole rows of tiles): each band has its own lock and its
+/// own next tile in order. A worker that finishes a tile hands it in, then goes through
+/// the bands: one it can lock, it brings up to date, adding its next tiles in order as
+/// far as they are finished; one another worker holds, it leaves to that one, which looks
+/// again once it lets go. So every pixel's sums are those of adding the tiles one by one in
+/// tile order (whatever the thread count and timing), several workers add to different
+/// bands at once, each tile is added while its results are still in cache, and only the
+/// tiles in flight hold buffers.
 struct InOrder<'f> {
     queue: Mutex<Queue>,
-    sink: Mutex<Sink<'f>>,
+    bands: Vec<Mutex<FilmBand<'f>>>,
+    band_pixels: u32,
+    width: u32,
 }
 
 struct Queue {
-    /// The first tile not yet added.
-    next: usize,
-    /// Finished tiles waiting for an earlier one, with whether they completed.
-    done: Vec<Option<(TileSamples, bool)>>,
+    /// Finished tiles (with whether they completed) not yet added to every band.
+    done: Vec<Option<Arc<(TileSamples, bool)>>>,
+    /// Per tile, the bands that have still to take it.
+    left: Vec<usize>,
+    /// Per band, the first tile it has not taken; only the holder of the band's lock moves
+    /// it.
+    next: Vec<usize>,
     spare: Vec<TileSamples>,
-}
-
-struct Sink<'f> {
-    film: &'f mut Film,
     rays: RayCounts,
-    /// Every tile added so far completed (none was stopped early).
+    light_paths: u64,
+    /// Every tile handed in so far completed (none was stopped early).
     complete: bool,
 }
 
 /// What a pass left behind ([`InOrder::into_parts`]).
 struct Merged {
     rays: RayCounts,
+    light_paths: u64,
+    invalid: u64,
     complete: bool,
     spare: Vec<TileSamples>,
 }
 
+impl Merged {
+    /// Adds the pass's light subpaths and dropped samples to the film's counts.
+    fn settle(&self, film: &mut Film) {
+        film.invalid += self.invalid;
+        film.light_paths += self.light_paths;
+    }
+}
+
 impl<'f> InOrder<'f> {
-    fn new(tiles: usize, film: &'f mut Film, spare: Vec<TileSamples>) -> Self {
+    /// For a pass of `tiles` tiles on `threads` workers. One or two workers add to one band
+    /// (adding is a few per cent of a tile's time, so they seldom wait for each other, and a
+    /// tile's splats need no grouping); more add to bands of whole tile rows, about four per
+    /// worker. The bands change no sum, only who may add at once.
+    fn new(tiles: usize, film: &'f mut Film, spare: Vec<TileSamples>, threads: usize) -> Self {
+        let rows = film.height.div_ceil(TILE).max(1);
+        let want = if threads <= 2 {
+            1
+        } else {
+            (4 * threads as u32).min(MAX_BANDS)
+        };
+        let band_rows = rows.div_ceil(want) * TILE;
+        let width = film.width;
+        let band_pixels = band_rows * width;
+        let bands: Vec<_> = film
+            .bands(band_pixels as usize)
+            .into_iter()
+            .map(Mutex::new)
+            .collect();
         InOrder {
             queue: Mutex::new(Queue {
-                next: 0,
                 done: (0..tiles).map(|_| None).collect(),
+                left: vec![bands.len(); tiles],
+                next: vec![0; bands.len()],
                 spare,
-            }),
-            sink: Mutex::new(Sink {
-                film,
                 rays: RayCounts::default(),
+                light_paths: 0,
                 complete: true,
             }),
+            bands,
+            band_pixels,
+            width,
         }
     }
 
@@ -164,54 +202,88 @@ impl<'f> InOrder<'f> {
         self.queue().spare.pop().unwrap_or_default()
     }
 
-    /// The next tile in order, if it has finished.
-    fn take_next(&self) -> Option<(TileSamples, bool)> {
-        let mut q = self.queue();
-        let next = q.next;
-        let t = q.done.get_mut(next)?.take()?;
-        q.next += 1;
-        Some(t)
-    }
-
-    fn next_is_done(&self) -> bool {
-        let q = self.queue();
-        q.done.get(q.next).is_some_and(Option::is_some)
-    }
-
     /// Hands in tile `i`'s results (`complete` unless the render was stopped in it).
-    fn finish(&self, i: usize, out: TileSamples, complete: bool) {
-        self.queue().done[i] = Some((out, complete));
-        // `try_lock` fails only while another worker adds; it looks again after letting go
-        // (below), after this tile was handed in, so no finished tile is left behind.
-        while let Ok(mut sink) = self.sink.try_lock() {
-            while let Some((t, ok)) = self.take_next() {
-                if ok {
-                    sink.film.add_tile(&t);
-                    sink.rays.add(&t.rays);
-                } else {
-                    sink.complete = false;
-                }
-                self.queue().spare.push(t);
+    fn finish(&self, i: usize, mut out: TileSamples, complete: bool) {
+        let nb = self.bands.len();
+        if complete {
+            out.group_splats(self.band_pixels, nb);
+        }
+        // Starting at the band of the tile's own pixels, which has the most to take from it.
+        let own = ((out.tile.y0 * self.width) / self.band_pixels) as usize;
+        let own = own.min(nb - 1);
+        {
+            let mut q = self.queue();
+            if complete {
+                q.rays.add(&out.rays);
+                q.light_paths += out.light_paths;
+            } else {
+                q.complete = false;
             }
-            drop(sink);
-            if !self.next_is_done() {
+            q.done[i] = Some(Arc::new((out, complete)));
+        }
+        for k in 0..nb {
+            self.bring_up_to_date((own + k) % nb);
+        }
+    }
+
+    /// Adds to band `b` every finished tile it has not taken yet, in order, unless another
+    /// worker holds it. `try_lock` fails only while another worker adds to `b`; that one
+    /// looks again after letting go, after this worker's tile was handed in, so no finished
+    /// tile is left behind.
+    fn bring_up_to_date(&self, b: usize) {
+        while let Ok(mut band) = self.bands[b].try_lock() {
+            loop {
+                let (j, tile) = {
+                    let mut q = self.queue();
+                    let j = q.next[b];
+                    let Some(tile) = q.done.get(j).and_then(Clone::clone) else {
+                        break;
+                    };
+                    q.next[b] += 1;
+                    (j, tile)
+                };
+                let (t, complete) = &*tile;
+                if *complete {
+                    band.add(t, t.band_splats(b));
+                }
+                drop(tile);
+                // The last band to take a tile frees its buffer for the next.
+                let mut q = self.queue();
+                q.left[j] -= 1;
+                if q.left[j] == 0
+                    && let Some(tile) = q.done[j].take()
+                    && let Ok((t, _)) = Arc::try_unwrap(tile)
+                {
+                    q.spare.push(t);
+                }
+            }
+            drop(band);
+            let q = self.queue();
+            if !q.done.get(q.next[b]).is_some_and(Option::is_some) {
                 break;
             }
         }
     }
 
-    /// The pass's ray counts, whether every tile completed, and the buffers for the next.
+    /// The pass's ray and light subpath counts, the samples it dropped, whether every tile
+    /// completed, and the buffers for the next pass.
     fn into_parts(self) -> Merged {
         let q = self.queue.into_inner().expect("a render worker panicked");
-        let sink = self.sink.into_inner().expect("a render worker panicked");
-        assert_eq!(
-            q.next,
-            q.done.len(),
-            "every tile is added before the pass ends"
+        let tiles = q.done.len();
+        assert!(
+            q.next.iter().all(|&n| n == tiles),
+            "every band takes every tile before the pass ends"
         );
+        let invalid = self
+            .bands
+            .into_iter()
+            .map(|b| b.into_inner().expect("a render worker panicked").invalid)
+            .sum();
         Merged {
-            rays: sink.rays,
-            complete: sink.complete,
+            rays: q.rays,
+            light_paths: q.light_paths,
+            invalid,
+            complete: q.complete,
             spare: q.spare,
         }
     }
@@ -315,7 +387,12 @@ pub fn render_observed(
         if n == 0 {
             break;
         }
-        let merge = InOrder::new(tiles.len(), &mut film, std::mem::take(&mut spare));
+        let merge = InOrder::new(
+            tiles.len(),
+            &mut film,
+            std::mem::take(&mut spare),
+            job.threads,
+        );
         let next_tile = AtomicUsize::new(0);
         pool.broadcast(|_| {
             // Tiles in order, to whichever worker is free: they complete nearly in order,
@@ -341,8 +418,9 @@ pub fn render_observed(
             }
         });
         let merged = merge.into_parts();
-        spare = merged.spare;
+        merged.settle(&mut film);
         rays.add(&merged.rays);
+        spare = merged.spare;
         if !merged.complete {
             interrupted = true;
             break;
@@ -384,8 +462,9 @@ mod tests {
     use glam::Vec3;
 
     /// The results of every tile of a `w × h` film: random samples (some NaN), and splats
-    /// clustered on a few pixels with values of very different sizes, so that the order in
-    /// which a pixel's additions come shows in its sums.
+    /// clustered on a few pixels with values 12 decades apart, so that their f64 sums round
+    /// and the order in which a pixel's additions come shows in its sums (a grouping that
+    /// reverses each band's splats fails the test below).
     fn random_results(w: u32, h: u32, n: u32) -> Vec<TileSamples> {
         let mut rng = Rng::seeded(7);
         let value = |rng: &mut Rng| {
@@ -393,7 +472,7 @@ mod tests {
             if x < 0.01 {
                 Vec3::new(f32::NAN, 1.0, 1.0)
             } else {
-                Vec3::new(x, x * x, 1.0 / (x + 1e-3)) * [1e-18, 1.0, 1e18][rng.below(3)]
+                Vec3::new(x, x * x, 1.0 / (x + 1e-3)) * [1.0, 1e6, 1e12][rng.below(3)]
             }
         };
         tiles(w, h)
@@ -420,9 +499,9 @@ mod tests {
             .collect()
     }
 
-    /// Tiles handed to [`InOrder`] in any order, from any number of threads, leave the film
-    /// with the sums, bit for bit, of adding them one by one in tile order; a tile that did
-    /// not complete is left out and reported.
+    /// Tiles handed to [`InOrder`] in any order, from any number of threads, in one band or
+    /// several, leave the film with the sums, bit for bit, of adding them one by one in tile
+    /// order; a tile that did not complete is left out and reported.
     #[test]
     fn tiles_are_added_in_tile_order_whatever_order_they_finish_in() {
         let (w, h, n) = (70u32, 37u32, 3u32);
@@ -433,16 +512,19 @@ mod tests {
             want.add_tile(t);
         }
         assert!(want.invalid > 20, "some NaN samples and splats are dropped");
-        // One thread, in reverse order: nothing can be added until tile 0 comes.
+        // One thread (one band), in reverse order: nothing can be added until tile 0 comes.
         let mut film = Film::new(w, h);
-        let merge = InOrder::new(results.len(), &mut film, Vec::new());
+        let merge = InOrder::new(results.len(), &mut film, Vec::new(), 1);
         for (i, t) in results.iter().enumerate().rev() {
             merge.finish(i, t.clone(), true);
-            assert_eq!(merge.queue().next, if i == 0 { results.len() } else { 0 });
+            let want_next = if i == 0 { results.len() } else { 0 };
+            assert!(merge.queue().next.iter().all(|&j| j == want_next));
         }
+        assert_eq!(merge.bands.len(), 1);
         let merged = merge.into_parts();
         assert!(merged.complete);
         assert_eq!(merged.spare.len(), results.len());
+        merged.settle(&mut film);
         assert_eq!(film.bits(), want.bits());
         // Four threads, each tile finished after a random pause.
         for round in 0..4u64 {
@@ -451,7 +533,8 @@ mod tests {
                 .build()
                 .expect("pool");
             let mut film = Film::new(w, h);
-            let merge = InOrder::new(results.len(), &mut film, Vec::new());
+            let merge = InOrder::new(results.len(), &mut film, Vec::new(), 4);
+            assert_eq!(merge.bands.len(), 3, "three bands of one tile row each");
             let next = AtomicUsize::new(0);
             pool.broadcast(|_| {
                 loop {
@@ -464,6 +547,7 @@ mod tests {
             });
             let merged = merge.into_parts();
             assert!(merged.complete);
+            merged.settle(&mut film);
             assert_eq!(film.bits(), want.bits(), "round {round}");
         }
         // Tile 4 stopped early: the others are added, it is not, and the pass reports it.
@@ -474,11 +558,13 @@ mod tests {
             }
         }
         let mut film = Film::new(w, h);
-        let merge = InOrder::new(results.len(), &mut film, Vec::new());
+        let merge = InOrder::new(results.len(), &mut film, Vec::new(), 3);
         for (i, t) in results.iter().enumerate() {
             merge.finish(i, t.clone(), i != 4);
         }
-        assert!(!merge.into_parts().complete);
+        let merged = merge.into_parts();
+        assert!(!merged.complete);
+        merged.settle(&mut film);
         assert_eq!(film.bits(), want.bits());
     }
 }

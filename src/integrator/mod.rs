@@ -118,8 +118,15 @@ pub struct TileSamples {
     pub n: u32,
     pub values: Vec<Vec3>,
     pub rays: RayCounts,
-    /// Splats in the order they were made.
+    /// Splats in the order they were made; after [`TileSamples::group_splats`], grouped by
+    /// film band (in that order within each band).
     pub splats: Vec<Splat>,
+    /// Band `b`'s splats are `splats[splat_bands[b] .. splat_bands[b + 1]]` once grouped.
+    pub splat_bands: Vec<u32>,
+    /// Where the grouping sorts into, and each splat's band (kept, as the buffer is, from
+    /// tile to tile).
+    grouped: Vec<Splat>,
+    band_of: Vec<u8>,
     /// Light subpaths traced (one per sample of a bidirectional method, none for PT).
     pub light_paths: u64,
     pub records: Vec<StrategyRecord>,
@@ -139,8 +146,57 @@ impl TileSamples {
             .resize((tile.w * tile.h * n) as usize, Vec3::ZERO);
         self.rays = RayCounts::default();
         self.splats.clear();
+        self.splat_bands.clear();
         self.light_paths = 0;
         self.records.clear();
+    }
+
+    /// Groups the splats into `bands` (at most 256) bands of `band_pixels` pixels (the last
+    /// one takes the rest), keeping their order within a band (a stable counting sort), so that each band
+    /// of the film can take its splats from every tile in order, in parallel with the
+    /// others ([`crate::film::Film::bands`]).
+    pub fn group_splats(&mut self, band_pixels: u32, bands: usize) {
+        // p / band_pixels as a multiply-shift: with m = ⌈2⁶⁴ / d⌉, ⌊p m / 2⁶⁴⌋ = ⌊p / d⌋
+        // for every 32-bit p (a division per splat cost more than the rest of the sort).
+        let m = (u64::MAX / band_pixels.max(1) as u64) as u128 + 1;
+        let band = |s: &Splat| (((s.pixel as u128 * m) >> 64) as usize).min(bands - 1);
+        let starts = &mut self.splat_bands;
+        starts.clear();
+        if bands == 1 {
+            starts.extend([0, self.splats.len() as u32]);
+            return;
+        }
+        starts.resize(bands + 1, 0);
+        self.band_of.clear();
+        self.band_of
+            .extend(self.splats.iter().map(|s| band(s) as u8));
+        for &b in &self.band_of {
+            starts[b as usize + 1] += 1;
+        }
+        for b in 0..bands {
+            starts[b + 1] += starts[b];
+        }
+        self.grouped.clear();
+        self.grouped.resize(
+            self.splats.len(),
+            Splat {
+                pixel: 0,
+                value: Vec3::ZERO,
+            },
+        );
+        let mut at = [0u32; 256];
+        at[..bands].copy_from_slice(&starts[..bands]);
+        for (s, &b) in self.splats.iter().zip(&self.band_of) {
+            let k = &mut at[b as usize];
+            self.grouped[*k as usize] = *s;
+            *k += 1;
+        }
+        std::mem::swap(&mut self.splats, &mut self.grouped);
+    }
+
+    /// Band `b`'s splats, once grouped.
+    pub fn band_splats(&self, b: usize) -> &[Splat] {
+        &self.splats[self.splat_bands[b] as usize..self.splat_bands[b + 1] as usize]
     }
 }
 
@@ -195,5 +251,54 @@ impl RayCounts {
     pub fn add_shadow_batch(&mut self, n: usize) {
         self.shadow += n as u64;
         self.shadow_in_full_packets += (n / 8 * 8) as u64;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rng::Rng;
+
+    /// `group_splats` puts every splat in the band of its pixel (the last band taking the
+    /// rest) and keeps the order they were made in within each band, for band sizes from 1
+    /// pixel up to more than the image.
+    #[test]
+    fn splats_are_grouped_by_band_in_the_order_they_were_made() {
+        let mut rng = Rng::seeded(3);
+        for (band_pixels, bands) in [
+            (1, 1),
+            (1, 7),
+            (37, 5),
+            (1000, 12),
+            (4096, 64),
+            (u32::MAX, 3),
+        ] {
+            let mut t = TileSamples::default();
+            for k in 0..3000u32 {
+                let pixel = match k % 3 {
+                    0 => rng.below(60_000) as u32,
+                    1 => u32::MAX - rng.below(100) as u32,
+                    _ => (rng.below(64) as u32) * band_pixels.min(1 << 20),
+                };
+                // The value records the order the splats were made in.
+                t.splats.push(Splat {
+                    pixel,
+                    value: Vec3::splat(k as f32),
+                });
+            }
+            let made = t.splats.clone();
+            t.group_splats(band_pixels, bands);
+            assert_eq!(t.splat_bands.len(), bands + 1);
+            let want = |s: &Splat| ((s.pixel / band_pixels) as usize).min(bands - 1);
+            for b in 0..bands {
+                let got = t.band_splats(b);
+                let expect: Vec<Splat> = made.iter().filter(|s| want(s) == b).copied().collect();
+                assert_eq!(
+                    got,
+                    &expect[..],
+                    "band {b} of {bands}, {band_pixels} pixels each"
+                );
+            }
+        }
     }
 }
