@@ -159,9 +159,9 @@ impl Merged {
 
 impl<'f> InOrder<'f> {
     /// For a pass of `tiles` tiles on `threads` workers. One or two workers add to one band
-    /// (adding is a few per cent of a tile's time, so they seldom wait for each other, and a
-    /// tile's splats need no grouping); more add to bands of whole tile rows, about four per
-    /// worker. The bands change no sum, only who may add at once.
+    /// (adding takes under a tenth of a tile's time, so they seldom wait for each other, and
+    /// a tile's splats need no grouping); more add to bands of whole tile rows, about four
+    /// per worker. The bands change no sum, only who may add at once.
     fn new(tiles: usize, film: &'f mut Film, spare: Vec<TileSamples>, threads: usize) -> Self {
         let rows = film.height.div_ceil(TILE).max(1);
         let want = if threads <= 2 {
