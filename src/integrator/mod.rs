@@ -151,11 +151,15 @@ impl TileSamples {
         self.records.clear();
     }
 
-    /// Groups the splats into `bands` (at most 256) bands of `band_pixels` pixels (the last
-    /// one takes the rest), keeping their order within a band (a stable counting sort), so that each band
-    /// of the film can take its splats from every tile in order, in parallel with the
-    /// others ([`crate::film::Film::bands`]).
+    /// Groups the splats into `bands` (1 to 256) bands of `band_pixels` pixels (the last
+    /// one takes the rest), keeping their order within a band (a stable counting sort), so
+    /// that each band of the film can take its splats from every tile in order, in parallel
+    /// with the others ([`crate::film::Film::bands`]).
     pub fn group_splats(&mut self, band_pixels: u32, bands: usize) {
+        assert!(
+            (1..=256).contains(&bands),
+            "{bands} bands: 1 to 256 are allowed"
+        );
         // p / band_pixels as a multiply-shift: with m = ⌈2⁶⁴ / d⌉, ⌊p m / 2⁶⁴⌋ = ⌊p / d⌋
         // for every 32-bit p (a division per splat cost more than the rest of the sort).
         let m = (u64::MAX / band_pixels.max(1) as u64) as u128 + 1;
