@@ -38,6 +38,21 @@ pub struct Film {
     pub strategies: Option<StrategyFilms>,
 }
 
+/// Adds sample `v` to pixel `i` of a film's sums (in f64) and count: `false`, and nothing
+/// added, for a NaN/inf sample. The one place samples are accumulated ([`Film::add`],
+/// [`FilmBand::add`]).
+#[inline(always)]
+fn accumulate(sum: &mut [DVec3], sum2: &mut [DVec3], count: &mut [u32], i: usize, v: Vec3) -> bool {
+    if !v.is_finite() {
+        return false;
+    }
+    let v = v.as_dvec3();
+    sum[i] += v;
+    sum2[i] += v * v;
+    count[i] += 1;
+    true
+}
+
 /// A band of whole rows of a [`Film`] (pixels `lo ..`, row-major), from [`Film::bands`].
 pub struct FilmBand<'a> {
     lo: usize,
@@ -65,16 +80,10 @@ impl FilmBand<'_> {
                 for px in 0..t.tile.w as usize {
                     let i = first + py * w + t.tile.x0 as usize + px - self.lo;
                     for _ in 0..t.n {
-                        let v = t.values[k];
-                        k += 1;
-                        if !v.is_finite() {
+                        if !accumulate(self.sum, self.sum2, self.count, i, t.values[k]) {
                             self.invalid += 1;
-                            continue;
                         }
-                        let v = v.as_dvec3();
-                        self.sum[i] += v;
-                        self.sum2[i] += v * v;
-                        self.count[i] += 1;
+                        k += 1;
                     }
                 }
             }
@@ -137,9 +146,10 @@ impl Film {
 
     /// Adds everything tile `t` made: its samples to its own pixels, its splats to theirs
     /// in the order they were made, its light subpath count and its strategy records;
-    /// NaN/inf samples and splats are counted and dropped. A render adds a pass's tiles in
-    /// tile order, band by band in parallel ([`Film::bands`]), which sums every pixel as
-    /// this does.
+    /// NaN/inf samples and splats are counted and dropped. The reference for the tests: a
+    /// render adds a pass's tiles in tile order, band by band in parallel ([`Film::bands`]),
+    /// which must sum every pixel as this does.
+    #[cfg(test)]
     pub fn add_tile(&mut self, t: &TileSamples) {
         let len = self.len();
         let mut all = self.bands(len);
@@ -224,14 +234,9 @@ impl Film {
     /// Adds one sample to pixel `i` (row-major); NaN/inf samples are counted and dropped.
     #[inline]
     pub fn add(&mut self, i: usize, v: Vec3) {
-        if !v.is_finite() {
+        if !accumulate(&mut self.sum, &mut self.sum2, &mut self.count, i, v) {
             self.invalid += 1;
-            return;
         }
-        let v = v.as_dvec3();
-        self.sum[i] += v;
-        self.sum2[i] += v * v;
-        self.count[i] += 1;
     }
 
     pub fn len(&self) -> usize {
