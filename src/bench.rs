@@ -76,17 +76,17 @@ pub fn scene(spheres: usize, planes: usize, seed: u64) -> Geometry {
             jitter(&mut rng, y),
             jitter(&mut rng, z),
         );
-        geo.spheres.push(centre, 0.25 * cell, Vec3::ZERO);
+        geo.push_sphere(centre, 0.25 * cell, Vec3::ZERO);
     }
     let wall = HALF + 1.0;
     for k in 0..planes {
         if k < 6 {
             let mut n = Vec3::ZERO;
             n[k / 2] = if k % 2 == 0 { 1.0 } else { -1.0 };
-            geo.planes.push(-n * wall, n);
+            geo.push_plane(-n * wall, n);
         } else {
             let n = random_dir(&mut rng);
-            geo.planes.push(-n * (wall * 2.0), n);
+            geo.push_plane(-n * (wall * 2.0), n);
         }
     }
     geo
@@ -312,7 +312,7 @@ pub fn measure(
     };
     let [mut a, mut b, mut c] = rates;
     let (scalar, packet, wide) = (med(&mut a), med(&mut b), med(&mut c));
-    let prims = (geo.spheres.len() + geo.planes.len()) as f64;
+    let prims = (geo.spheres().len() + geo.planes().len()) as f64;
     Row {
         kernel: kernel.name(),
         spheres,

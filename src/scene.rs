@@ -705,10 +705,10 @@ fn build(ctx: &Ctx, def: FileDef) -> Result<Scene, SceneError> {
     let hint = camera.start_point();
     let mut geometry = Geometry::new();
     for s in &spheres {
-        geometry.spheres.push_f64(s.centre, s.radius, hint);
+        geometry.push_sphere_f64(s.centre, s.radius, hint);
     }
     for p in &planes {
-        geometry.planes.push(p.point.as_vec3(), p.normal.as_vec3());
+        geometry.push_plane(p.point.as_vec3(), p.normal.as_vec3());
     }
     let mut lights = Lights::new(&spheres);
     for j in 0..lights.len() {
@@ -724,10 +724,10 @@ fn build(ctx: &Ctx, def: FileDef) -> Result<Scene, SceneError> {
         .iter()
         .map(|l| {
             let i = l.sphere;
-            let anchor = geometry.spheres.anchor_point(i);
+            let anchor = geometry.spheres().anchor_point(i);
             LightErr {
                 surface_anchor: matches!(
-                    geometry.spheres.anchor(i),
+                    geometry.spheres().anchor(i),
                     neumann_kernels::Anchor::Surface
                 ),
                 anchor,
@@ -798,7 +798,7 @@ impl Scene {
     #[inline(always)]
     pub fn surface(&self, id: u32, o: Vec3, d: Vec3, t: f32) -> Surface {
         let eps = OFFSET_EPS;
-        let spheres = &self.geometry.spheres;
+        let spheres = &self.geometry.spheres();
         match self.geometry.prim(id) {
             Prim::Sphere(i) => {
                 // The kernels' t already puts o + t d within the offset bound of the
@@ -821,7 +821,7 @@ impl Scene {
                 }
             }
             Prim::Plane(j) => {
-                let planes = &self.geometry.planes;
+                let planes = &self.geometry.planes();
                 let (p, n) = (planes.point(j), planes.normal(j));
                 let x0 = o + d * t;
                 let x = x0 - n * (x0 - p).dot(n);

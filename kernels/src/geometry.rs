@@ -1,6 +1,6 @@
 //! A scene's geometry: a sphere list and a plane list, one id space (spheres first).
 
-use glam::Vec3;
+use glam::{DVec3, Vec3};
 use wide::f32x8;
 
 use crate::plane::Planes;
@@ -14,19 +14,57 @@ pub enum Prim {
     Plane(usize),
 }
 
-/// Spheres and planes. Sphere `i` has id `i`, plane `j` has id `spheres.len() + j`. On an
-/// exact tie in `t` the primitive scanned first wins, identically in every kernel: spheres
-/// before planes, compact spheres before huge ones (see [`crate::sphere`]), and within each
-/// list the smaller id.
+/// Spheres and planes in one id space: sphere `i` has id `i`, plane `j` has id
+/// `spheres().len() + j`. The pushes keep that order (every sphere before the first plane),
+/// so an id never changes once given. On an exact tie in `t` the primitive scanned first
+/// wins, identically in every kernel: spheres before planes, compact spheres before huge
+/// ones (see [`crate::sphere`]), and within each list the smaller id.
 #[derive(Clone, Debug, Default)]
 pub struct Geometry {
-    pub spheres: Spheres,
-    pub planes: Planes,
+    spheres: Spheres,
+    planes: Planes,
 }
 
 impl Geometry {
     pub fn new() -> Self {
         Self::default()
+    }
+
+    /// Adds a sphere (see [`Spheres::push`]) and returns its id.
+    ///
+    /// # Panics
+    /// If a plane was added before: the planes' ids would shift.
+    pub fn push_sphere(&mut self, centre: Vec3, radius: f32, hint: Vec3) -> u32 {
+        self.push_sphere_f64(centre.as_dvec3(), radius as f64, hint.as_dvec3())
+    }
+
+    /// Adds a sphere given in f64 (see [`Spheres::push_f64`]) and returns its id.
+    ///
+    /// # Panics
+    /// If a plane was added before: the planes' ids would shift.
+    pub fn push_sphere_f64(&mut self, centre: DVec3, radius: f64, hint: DVec3) -> u32 {
+        assert!(
+            self.planes.is_empty(),
+            "spheres are added before planes (sphere ids come first)"
+        );
+        self.spheres.push_f64(centre, radius, hint) as u32
+    }
+
+    /// Adds a plane (see [`Planes::push`]) and returns its id.
+    pub fn push_plane(&mut self, point: Vec3, normal: Vec3) -> u32 {
+        self.plane_base() + self.planes.push(point, normal) as u32
+    }
+
+    /// The spheres: sphere `i` has id `i`.
+    #[inline]
+    pub fn spheres(&self) -> &Spheres {
+        &self.spheres
+    }
+
+    /// The planes: plane `j` has id `spheres().len() + j`.
+    #[inline]
+    pub fn planes(&self) -> &Planes {
+        &self.planes
     }
 
     /// Number of primitives.
@@ -38,7 +76,7 @@ impl Geometry {
         self.len() == 0
     }
 
-    /// Decodes a hit id. Planes must be added after all spheres for ids to stay stable.
+    /// Decodes a hit id.
     #[inline]
     pub fn prim(&self, id: u32) -> Prim {
         let id = id as usize;

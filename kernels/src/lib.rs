@@ -17,6 +17,18 @@
 //!
 //! The crate knows rays, hits, spheres and planes and nothing else. See [`ray`] for the
 //! `(tmin, tmax)` boundary semantics and [`sphere`] for the precision measures.
+//!
+//! # What it exports
+//! * [`Geometry`], the scene's primitives in one id space (spheres, then planes), with the
+//!   queries of all three layouts, and [`Prim`], a decoded hit id;
+//! * [`Spheres`] (with [`Anchor`], the form a sphere is stored in) and [`Planes`], the
+//!   structure-of-arrays lists `Geometry` holds;
+//! * [`Ray`] and [`Hit`] (one ray), [`Ray8`] and [`Hit8`] (a packet, [`LANES`] wide, with
+//!   [`first_lanes`] for partial ones), [`NO_HIT`], and [`RayBatch`], a growable list of
+//!   rays stored as packets, with [`Appender`] for appending a packet's chosen lanes;
+//! * [`math`]: the fused-or-not multiply-add every layout shares;
+//! * [`simd_isa`] and [`registers_per_packet`], what this build compiled to;
+//! * `glam`'s [`Vec3`] and the [`wide`] crate, re-exported so callers use the same versions.
 
 #![forbid(unsafe_code)]
 

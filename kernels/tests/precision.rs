@@ -96,7 +96,7 @@ fn smallpt_walls() -> (Geometry, Described) {
     let mut planes = [(DVec3::ZERO, DVec3::ZERO); 6];
     let mut spheres = Vec::new();
     for (i, (c, p, n)) in walls.into_iter().enumerate() {
-        geo.spheres.push_f64(c, 1e5, hint);
+        geo.push_sphere_f64(c, 1e5, hint);
         spheres.push((c, 1e5));
         planes[i] = (p, n);
     }
@@ -110,7 +110,7 @@ fn smallpt_walls_are_hit_within_1e3() {
     // perpendicular-distance form alone, for comparison.
     let mut plain = Geometry::new();
     for &(c, r) in &spheres {
-        plain.spheres.push_f64(c, r, DVec3::splat(1e30));
+        plain.push_sphere_f64(c, r, DVec3::splat(1e30));
     }
     let (mut worst_plain, mut plain_wrong) = (0.0f64, 0);
     let mut g = Gen::new(7);
@@ -159,7 +159,7 @@ fn smallpt_walls_are_hit_within_1e3() {
             plain_wrong += 1;
         }
         let i = prim as usize;
-        if let Some(t) = textbook(&ray, geo.spheres.centre(i), geo.spheres.radius(i)) {
+        if let Some(t) = textbook(&ray, geo.spheres().centre(i), geo.spheres().radius(i)) {
             worst_textbook = worst_textbook.max((t as f64 - t_exact).abs());
         }
     }
@@ -215,7 +215,7 @@ fn tiny_and_far_spheres_keep_relative_precision() {
         };
         let c = offset + g.in_box(1.0);
         let mut geo = Geometry::new();
-        geo.spheres.push(c, r, offset);
+        geo.push_sphere(c, r, offset);
         let (c64, r64) = (c.as_dvec3(), r as f64);
         let o = c + g.dir() * dist;
         // Aim at a random point of the visible cap.

@@ -37,7 +37,7 @@ fn hit(geo: &Geometry, ray: &Ray) -> Hit {
 
 fn unit_sphere() -> Geometry {
     let mut geo = Geometry::new();
-    geo.spheres.push(Vec3::ZERO, 1.0, Vec3::new(0.0, 0.0, -5.0));
+    geo.push_sphere(Vec3::ZERO, 1.0, Vec3::new(0.0, 0.0, -5.0));
     geo
 }
 
@@ -104,7 +104,7 @@ fn ray_leaving_from_the_surface_does_not_rehit_it() {
 fn bounds_are_strict_on_both_sides() {
     // A plane at z = 1 exactly and a unit sphere whose near point is at t = 2 exactly.
     let mut geo = Geometry::new();
-    geo.planes.push(Vec3::new(0.0, 0.0, 1.0), -Vec3::Z);
+    geo.push_plane(Vec3::new(0.0, 0.0, 1.0), -Vec3::Z);
     let o = Vec3::ZERO;
     let up = |t: f32| f32::from_bits(t.to_bits() + 1);
     assert!(
@@ -133,7 +133,7 @@ fn rays_parallel_to_a_plane_never_hit_it() {
     for _ in 0..20_000 {
         let n = g.dir();
         let mut geo = Geometry::new();
-        geo.planes.push(g.in_box(10.0), n);
+        geo.push_plane(g.in_box(10.0), n);
         // A direction in the plane, from an orthonormal basis (so n·d is a few ulp).
         let (t, b) = n.any_orthonormal_pair();
         let phi = g.range(0.0, std::f32::consts::TAU);
@@ -145,7 +145,7 @@ fn rays_parallel_to_a_plane_never_hit_it() {
     }
     // Off parallel by more than the documented 2^-21 it does hit.
     let mut geo = Geometry::new();
-    geo.planes.push(Vec3::ZERO, Vec3::Y);
+    geo.push_plane(Vec3::ZERO, Vec3::Y);
     let d = Vec3::new(1.0, -1e-5, 0.0);
     let h = hit(&geo, &Ray::new(Vec3::Y, d, 0.0, f32::INFINITY));
     assert!((h.t - 1e5).abs() < 1.0, "{h:?}");
@@ -154,9 +154,8 @@ fn rays_parallel_to_a_plane_never_hit_it() {
 #[test]
 fn broken_rays_never_hit_and_never_panic() {
     let mut geo = unit_sphere();
-    geo.spheres
-        .push_f64(DVec3::new(0.0, 1e5 + 2.0, 0.0), 1e5, DVec3::ZERO);
-    geo.planes.push(Vec3::new(0.0, -2.0, 0.0), Vec3::Y);
+    geo.push_sphere_f64(DVec3::new(0.0, 1e5 + 2.0, 0.0), 1e5, DVec3::ZERO);
+    geo.push_plane(Vec3::new(0.0, -2.0, 0.0), Vec3::Y);
     let bad = [0.0, f32::NAN, f32::INFINITY, f32::NEG_INFINITY];
     let o = Vec3::new(0.0, 0.0, -3.0);
     for &x in &bad {
@@ -185,10 +184,10 @@ fn broken_rays_never_hit_and_never_panic() {
 #[test]
 fn degenerate_primitives_are_never_hit() {
     let mut geo = Geometry::new();
-    geo.spheres.push(Vec3::ZERO, 0.0, Vec3::ZERO);
-    geo.spheres.push(Vec3::ZERO, -1.0, Vec3::ZERO);
-    geo.spheres.push(Vec3::ZERO, f32::NAN, Vec3::ZERO);
-    geo.planes.push(Vec3::ZERO, Vec3::ZERO);
+    geo.push_sphere(Vec3::ZERO, 0.0, Vec3::ZERO);
+    geo.push_sphere(Vec3::ZERO, -1.0, Vec3::ZERO);
+    geo.push_sphere(Vec3::ZERO, f32::NAN, Vec3::ZERO);
+    geo.push_plane(Vec3::ZERO, Vec3::ZERO);
     let mut g = Gen::new(3);
     for _ in 0..1000 {
         let o = g.in_box(5.0);
@@ -200,9 +199,8 @@ fn degenerate_primitives_are_never_hit() {
 fn huge_and_tiny_spheres_are_hit_where_expected() {
     // A radius-1e6 sphere whose top is the plane y = 0 (the ground), and a radius-1e-4 sphere.
     let mut geo = Geometry::new();
-    geo.spheres
-        .push_f64(DVec3::new(0.0, -1e6, 0.0), 1e6, DVec3::new(0.0, 1.0, 0.0));
-    geo.spheres.push(Vec3::new(0.0, 1.0, 0.0), 1e-4, Vec3::ZERO);
+    geo.push_sphere_f64(DVec3::new(0.0, -1e6, 0.0), 1e6, DVec3::new(0.0, 1.0, 0.0));
+    geo.push_sphere(Vec3::new(0.0, 1.0, 0.0), 1e-4, Vec3::ZERO);
     let h = hit(
         &geo,
         &Ray::new(Vec3::new(0.0, 5.0, 0.0), -Vec3::Y, 0.0, f32::INFINITY),
@@ -265,11 +263,10 @@ fn packets_of_every_fill_level_match_scalar() {
     let mut geo = Geometry::new();
     let mut g = Gen::new(4);
     for _ in 0..13 {
-        geo.spheres
-            .push(g.in_box(5.0), g.range(0.2, 1.0), Vec3::ZERO);
+        geo.push_sphere(g.in_box(5.0), g.range(0.2, 1.0), Vec3::ZERO);
     }
     for _ in 0..3 {
-        geo.planes.push(g.in_box(6.0), g.dir());
+        geo.push_plane(g.in_box(6.0), g.dir());
     }
     let rays: Vec<Ray> = (0..200)
         .map(|_| Ray::new(g.in_box(8.0), g.dir(), 0.0, f32::INFINITY))
@@ -306,10 +303,10 @@ fn packets_of_every_fill_level_match_scalar() {
 fn ties_go_to_the_first_primitive_in_every_layout() {
     // Two coincident planes and two coincident spheres: the lower id wins.
     let mut geo = Geometry::new();
-    geo.spheres.push(Vec3::new(0.0, 0.0, 5.0), 1.0, Vec3::ZERO);
-    geo.spheres.push(Vec3::new(0.0, 0.0, 5.0), 1.0, Vec3::ZERO);
-    geo.planes.push(Vec3::new(0.0, 0.0, 2.0), -Vec3::Z);
-    geo.planes.push(Vec3::new(0.0, 0.0, 2.0), -Vec3::Z);
+    geo.push_sphere(Vec3::new(0.0, 0.0, 5.0), 1.0, Vec3::ZERO);
+    geo.push_sphere(Vec3::new(0.0, 0.0, 5.0), 1.0, Vec3::ZERO);
+    geo.push_plane(Vec3::new(0.0, 0.0, 2.0), -Vec3::Z);
+    geo.push_plane(Vec3::new(0.0, 0.0, 2.0), -Vec3::Z);
     let h = hit(&geo, &Ray::new(Vec3::ZERO, Vec3::Z, 0.0, f32::INFINITY));
     assert_eq!((h.prim, h.t), (2, 2.0));
     let h = hit(&geo, &Ray::new(Vec3::ZERO, Vec3::Z, 2.5, f32::INFINITY));
@@ -332,10 +329,10 @@ proptest! {
     ) {
         let mut geo = Geometry::new();
         for ((x, y, z), r) in spheres {
-            geo.spheres.push(Vec3::new(x, y, z), r, Vec3::ZERO);
+            geo.push_sphere(Vec3::new(x, y, z), r, Vec3::ZERO);
         }
         for ((x, y, z), (a, b, c)) in planes {
-            geo.planes.push(Vec3::new(x, y, z), Vec3::new(a, b, c).normalize_or_zero());
+            geo.push_plane(Vec3::new(x, y, z), Vec3::new(a, b, c).normalize_or_zero());
         }
         let ray = Ray::new(Vec3::new(o.0, o.1, o.2), Vec3::new(d.0, d.1, d.2), tmin, tmax);
         let h = geo.intersect(&ray);

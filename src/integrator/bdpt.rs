@@ -1639,7 +1639,7 @@ mod tests {
         let area = cam.image_plane_area() as f32;
         let eye = join::Eye::of(cam);
         // Light subpaths store no vertex on a mirror.
-        let prims: Vec<u32> = (0..(scene.geometry.spheres.len() + scene.geometry.planes.len())
+        let prims: Vec<u32> = (0..(scene.geometry.spheres().len() + scene.geometry.planes().len())
             as u32)
             .filter(|&id| !scene.material_of(id).is_delta())
             .collect();
@@ -1784,7 +1784,7 @@ mod tests {
         assert!(!lights.outward_only[1], "the glass light emits inward too");
         let huge = lights.list[2].sphere;
         assert!(matches!(
-            scene.geometry.spheres.anchor(huge),
+            scene.geometry.spheres().anchor(huge),
             neumann_kernels::Anchor::Surface
         ));
         type Bits = Vec<u32>;

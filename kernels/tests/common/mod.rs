@@ -74,7 +74,7 @@ pub fn random_scene(g: &mut Gen) -> (Geometry, Vec3, f32) {
             1 => (g.in_box(half), g.log(1e-4, 1e-2) * half),
             _ => (g.in_box(half), g.log(1e-2, 0.5) * half),
         };
-        geo.spheres.push(c + offset, r, offset);
+        geo.push_sphere(c + offset, r, offset);
     }
     let m = g.pick(&[0, 0, 1, 3, 6, 9]);
     for _ in 0..m {
@@ -86,29 +86,29 @@ pub fn random_scene(g: &mut Gen) -> (Geometry, Vec3, f32) {
         } else {
             g.dir()
         };
-        geo.planes.push(g.in_box(half) + offset, nrm);
+        geo.push_plane(g.in_box(half) + offset, nrm);
     }
     (geo, offset, half)
 }
 
 /// A random ray for `geo`, drawn from ordinary and adversarial families.
 pub fn random_ray(g: &mut Gen, geo: &Geometry, offset: Vec3, half: f32) -> Ray {
-    let ns = geo.spheres.len();
-    let np = geo.planes.len();
+    let ns = geo.spheres().len();
+    let np = geo.planes().len();
     let mut o = g.in_box(half * 1.5) + offset;
     let mut d = g.dir();
     match g.below(14) {
         // Aimed at a random point of a sphere's surface (hits, incl. the far side).
         0 | 1 if ns > 0 => {
             let i = g.below(ns);
-            let x = geo.spheres.centre(i) + g.dir() * geo.spheres.radius(i);
+            let x = geo.spheres().centre(i) + g.dir() * geo.spheres().radius(i);
             d = (x - o).normalize();
         }
         // Tangent or grazing: aimed at a point on the silhouette, nudged in or out.
         2 | 3 if ns > 0 => {
             let i = g.below(ns);
-            let c = geo.spheres.centre(i);
-            let r = geo.spheres.radius(i);
+            let c = geo.spheres().centre(i);
+            let r = geo.spheres().radius(i);
             let w = (c - o).normalize();
             let u = w.any_orthonormal_vector();
             let v = w.cross(u);
@@ -126,16 +126,16 @@ pub fn random_ray(g: &mut Gen, geo: &Geometry, offset: Vec3, half: f32) -> Ray {
         // Origin on a sphere's surface (a secondary ray).
         4 if ns > 0 => {
             let i = g.below(ns);
-            o = geo.spheres.centre(i) + g.dir() * geo.spheres.radius(i);
+            o = geo.spheres().centre(i) + g.dir() * geo.spheres().radius(i);
         }
         // Origin inside a sphere.
         5 if ns > 0 => {
             let i = g.below(ns);
-            o = geo.spheres.centre(i) + g.dir() * geo.spheres.radius(i) * g.range(0.0, 0.999);
+            o = geo.spheres().centre(i) + g.dir() * geo.spheres().radius(i) * g.range(0.0, 0.999);
         }
         // Parallel to a plane, or grazing it.
         6 if np > 0 => {
-            let n = geo.planes.normal(g.below(np));
+            let n = geo.planes().normal(g.below(np));
             let along = n.cross(g.dir()).normalize();
             let tilt = g.pick(&[0.0, 0.0, 1e-6, 1e-3]);
             d = (along + n * tilt).normalize();
@@ -143,7 +143,7 @@ pub fn random_ray(g: &mut Gen, geo: &Geometry, offset: Vec3, half: f32) -> Ray {
         // Origin on a plane.
         7 if np > 0 => {
             let j = g.below(np);
-            let (p, n) = (geo.planes.point(j), geo.planes.normal(j));
+            let (p, n) = (geo.planes().point(j), geo.planes().normal(j));
             let t = n.any_orthonormal_vector();
             o = p + t * g.range(-half, half) + n.cross(t) * g.range(-half, half);
         }
