@@ -15,7 +15,7 @@ use neumann::scene::Scene;
 fn light_sampling(c: &mut Criterion) {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/cornell.toml");
     let scene = Scene::load(&path).expect("shipped scene");
-    let lights: &Lights = &scene.lights;
+    let lights: &Lights = scene.lights();
     let mut rng = Rng::stream(1, 2, 3);
     let n = 4096;
     let queries: Vec<(usize, Vec3, [f32; 2])> = (0..n)

@@ -53,7 +53,7 @@ fn renders(c: &mut Criterion) {
                     1,
                     Budget::Spp(spp),
                     PtConfig {
-                        max_depth: scene.render.max_depth,
+                        max_depth: scene.settings().max_depth,
                         nee,
                         ..PtConfig::default()
                     },

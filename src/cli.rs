@@ -354,7 +354,7 @@ fn check_size(w: u32, h: u32) -> Result<()> {
 
 /// `--max-depth`, or the scene's, checked.
 fn check_depth(arg: Option<u32>, scene: &Scene) -> Result<u32> {
-    let d = arg.unwrap_or(scene.render.max_depth);
+    let d = arg.unwrap_or(scene.settings().max_depth);
     if d == 0 || d > limits::MAX_DEPTH {
         bail!("--max-depth must be in 1..={}, got {d}", limits::MAX_DEPTH);
     }
@@ -422,8 +422,8 @@ fn curve_cmd(a: CurveArgs) -> Result<i32> {
 fn speedup_cmd(a: SpeedupArgs) -> Result<i32> {
     let scene = Scene::load(&a.scene)?;
     let (w, h) = (
-        a.width.unwrap_or(scene.render.width),
-        a.height.unwrap_or(scene.render.height),
+        a.width.unwrap_or(scene.settings().width),
+        a.height.unwrap_or(scene.settings().height),
     );
     check_size(w, h)?;
     if a.spp == 0 || a.spp > limits::MAX_SPP {
@@ -463,7 +463,7 @@ fn speedup_cmd(a: SpeedupArgs) -> Result<i32> {
             ..PtConfig::default()
         },
         spp: a.spp,
-        seed: a.seed.unwrap_or(scene.render.seed),
+        seed: a.seed.unwrap_or(scene.settings().seed),
         threads,
         backends: a.backends.clone(),
         rounds: a.rounds,
@@ -608,7 +608,7 @@ pub struct Summary {
 
 fn render_cmd(a: RenderArgs) -> Result<i32> {
     let scene = Scene::load(&a.scene)?;
-    let (mut w, mut h) = (scene.render.width, scene.render.height);
+    let (mut w, mut h) = (scene.settings().width, scene.settings().height);
     if let Some(x) = a.width {
         w = x;
     }
@@ -629,11 +629,11 @@ fn render_cmd(a: RenderArgs) -> Result<i32> {
             }
             Budget::Seconds(t)
         }
-        (None, None) => Budget::Spp(scene.render.spp),
+        (None, None) => Budget::Spp(scene.settings().spp),
     };
     let max_depth = check_depth(a.max_depth, &scene)?;
     let threads = check_threads(a.threads.unwrap_or_else(rayon::current_num_threads))?;
-    let exposure = a.exposure.unwrap_or(scene.render.exposure);
+    let exposure = a.exposure.unwrap_or(scene.settings().exposure);
     if !(exposure.abs() as f64 <= limits::MAX_EXPOSURE) {
         bail!(
             "--exposure must be in -{0}..={0} stops, got {exposure}",
@@ -698,7 +698,7 @@ fn render_cmd(a: RenderArgs) -> Result<i32> {
     let job = Job {
         backend: a.backend,
         threads,
-        seed: a.seed.unwrap_or(scene.render.seed),
+        seed: a.seed.unwrap_or(scene.settings().seed),
         budget,
         method: a.method,
         pt: PtConfig {

@@ -19,6 +19,7 @@ pub mod integrator;
 pub mod light;
 pub mod material;
 pub mod metrics;
+pub mod offset;
 pub mod plot;
 pub mod render;
 pub mod rng;

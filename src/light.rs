@@ -5,14 +5,16 @@
 //! (pbrt's construction: the point on the sphere is built from the sampled cone angle, in
 //! f64); from inside, points are drawn uniformly over the sphere's area. Emitters are
 //! two-sided: every point of the sphere emits `emission` in every direction.
+//!
+//! The scene describes its lights ([`LightDesc`]); this module knows nothing of scenes.
 
 use std::f64::consts::{PI, TAU};
 
 use glam::{DVec3, Vec3};
 use wide::{f32x8, f64x4};
 
+use crate::offset::PointErr;
 use crate::sampling::one_minus_cos_cone;
-use crate::scene::SphereObj;
 
 /// Lanes of an `f64x4` half of [`Lights::sample8`].
 const HALF4: usize = 4;
@@ -23,6 +25,39 @@ fn lanes4(h: usize, f: impl Fn(usize) -> f64) -> f64x4 {
     f64x4::new(std::array::from_fn(|i| f(h + i)))
 }
 
+/// A light as the scene describes it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LightDesc {
+    /// Index of the sphere (= its primitive id).
+    pub sphere: usize,
+    pub centre: DVec3,
+    pub radius: f64,
+    /// Emitted radiance, on both faces; at least one channel positive.
+    pub emission: Vec3,
+    /// Whether light subpaths leave from the outer face only. Emitters are two-sided, but
+    /// light sent into an opaque sphere stays inside it and cannot reach a camera whose
+    /// rays all start outside; where that holds, starting from the outer face only doubles
+    /// the light subpaths that can carry anything.
+    pub outward_only: bool,
+    /// The offset bound of points on the light.
+    pub err: PointErr,
+}
+
+impl LightDesc {
+    /// A compact light emitting subpaths from both faces.
+    pub fn new(sphere: usize, centre: DVec3, radius: f64, emission: Vec3) -> LightDesc {
+        LightDesc {
+            sphere,
+            centre,
+            radius,
+            emission,
+            outward_only: false,
+            err: PointErr::compact(centre.as_vec3(), radius as f32),
+        }
+    }
+}
+
+/// One light, with its selection probability.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SphereLight {
     /// Index of the sphere (= its primitive id).
@@ -30,28 +65,43 @@ pub struct SphereLight {
     pub centre: DVec3,
     pub radius: f64,
     pub emission: Vec3,
+    /// Selection probability: exactly the probability with which [`Lights::choose`] picks
+    /// it (at least 2⁻²⁴, so no light is never chosen).
+    pub pmf: f32,
+    /// Selection probability per unit area of its surface, `pmf / (4π r²)`.
+    pub area_pdf: f32,
+    /// See [`LightDesc::outward_only`].
+    pub outward_only: bool,
+    /// The offset bound of points on it.
+    pub err: PointErr,
     inv_radius: f64,
+}
+
+impl SphereLight {
+    /// Density with which a light subpath starts at a given point of the light in a given
+    /// direction, per unit area and steradian (selection included): `cos` (to the normal on
+    /// the emitting face) over π for a light that emits subpaths from its outer face only,
+    /// over 2π for both faces.
+    #[inline]
+    pub fn emission_pdf(&self, cos: f32) -> f32 {
+        let solid = if self.outward_only {
+            std::f32::consts::PI
+        } else {
+            std::f32::consts::TAU
+        };
+        self.area_pdf * cos / solid
+    }
 }
 
 /// Resolution of the light selection: [`Lights::choose`] takes a 24-bit uniform, so the
 /// selection probabilities are multiples of 2⁻²⁴, exactly.
 const SELECT_UNITS: u32 = 1 << 24;
 
-/// All lights, with a selection distribution proportional to power
-/// (luminance of the emission × surface area).
+/// All lights, with a selection distribution proportional to power (luminance of the
+/// emission × surface area).
 #[derive(Clone, Debug, Default)]
 pub struct Lights {
-    pub list: Vec<SphereLight>,
-    /// Selection probability of each light: exactly the probability with which
-    /// [`Lights::choose`] picks it (at least 2⁻²⁴, so no light is never chosen).
-    pub pmf: Vec<f32>,
-    /// Selection probability per unit area of each light's surface, `pmf / (4π r²)`.
-    pub area_pdf: Vec<f32>,
-    /// Whether light subpaths leave each light from its outer face only. Emitters are
-    /// two-sided, but light sent into an opaque sphere stays inside it and cannot reach a
-    /// camera whose rays all start outside; the scene sets this where that holds, which
-    /// doubles the light subpaths that can carry anything. (False by default: both faces.)
-    pub outward_only: Vec<bool>,
+    list: Vec<SphereLight>,
     /// Cumulative selection units (of [`SELECT_UNITS`]).
     cdf: Vec<u32>,
     /// Light index of each sphere (`u32::MAX` for spheres that do not emit).
@@ -96,65 +146,77 @@ pub fn luminance(c: Vec3) -> f32 {
     0.2126 * c.x + 0.7152 * c.y + 0.0722 * c.z
 }
 
+/// Whole selection units of [`SELECT_UNITS`] for lights of the given powers: one for every
+/// light, the other `U - n` shared in proportion to power (rounded down), the remainder to
+/// the most powerful light.
+fn selection_units(power: &[f64]) -> Vec<u32> {
+    // Scenes hold at most 2^20 primitives, fewer than the 2^24 units.
+    assert!(power.len() < SELECT_UNITS as usize, "too many lights");
+    let total: f64 = power.iter().sum();
+    let share = (SELECT_UNITS - power.len() as u32) as f64;
+    let mut units: Vec<u32> = power
+        .iter()
+        .map(|p| 1 + (p / total * share).floor() as u32)
+        .collect();
+    if let Some(big) = (0..units.len()).max_by(|&a, &b| power[a].total_cmp(&power[b])) {
+        units[big] += SELECT_UNITS - units.iter().sum::<u32>();
+    }
+    units
+}
+
 impl Lights {
-    pub fn new(spheres: &[SphereObj]) -> Lights {
-        let mut l = Lights {
-            of_sphere: vec![u32::MAX; spheres.len()],
-            ..Default::default()
-        };
-        let mut power = Vec::new();
-        for (i, s) in spheres.iter().enumerate() {
-            if s.emission.max_element() > 0.0 {
-                l.of_sphere[i] = l.list.len() as u32;
-                l.list.push(SphereLight {
-                    sphere: i,
-                    centre: s.centre,
-                    radius: s.radius,
-                    emission: s.emission,
-                    inv_radius: 1.0 / s.radius,
-                });
-                // Power up to a constant (luminance >= 0.0722 max channel, so > 0 here).
-                power.push(luminance(s.emission) as f64 * s.radius * s.radius);
-            }
+    /// The lights `descs` of a scene of `spheres` spheres.
+    pub fn new(descs: &[LightDesc], spheres: usize) -> Lights {
+        let mut of_sphere = vec![u32::MAX; spheres];
+        for (j, d) in descs.iter().enumerate() {
+            of_sphere[d.sphere] = j as u32;
         }
-        // Whole selection units: one for every light, the other U - n shared in proportion
-        // to power (rounded down), the remainder to the most powerful light. Scenes hold at
-        // most 2^20 primitives, fewer than the 2^24 units.
-        assert!(power.len() < SELECT_UNITS as usize, "too many lights");
-        let total: f64 = power.iter().sum();
-        let share = (SELECT_UNITS - power.len() as u32) as f64;
-        let mut units: Vec<u32> = power
+        // Power up to a constant (luminance >= 0.0722 max channel, so > 0 for a light).
+        let power: Vec<f64> = descs
             .iter()
-            .map(|p| 1 + (p / total * share).floor() as u32)
+            .map(|d| luminance(d.emission) as f64 * d.radius * d.radius)
             .collect();
-        if let Some(big) = (0..units.len()).max_by(|&a, &b| power[a].total_cmp(&power[b])) {
-            units[big] += SELECT_UNITS - units.iter().sum::<u32>();
-        }
+        let units = selection_units(&power);
+        let mut list = Vec::with_capacity(descs.len());
+        let mut cdf = Vec::with_capacity(descs.len());
         let mut acc = 0;
-        for (u, light) in units.iter().zip(&l.list) {
+        for (u, d) in units.iter().zip(descs) {
             let pmf = *u as f64 / SELECT_UNITS as f64;
-            l.pmf.push(pmf as f32);
-            l.area_pdf
-                .push((pmf / (4.0 * PI * light.radius * light.radius)) as f32);
+            list.push(SphereLight {
+                sphere: d.sphere,
+                centre: d.centre,
+                radius: d.radius,
+                emission: d.emission,
+                pmf: pmf as f32,
+                area_pdf: (pmf / (4.0 * PI * d.radius * d.radius)) as f32,
+                outward_only: d.outward_only,
+                err: d.err,
+                inv_radius: 1.0 / d.radius,
+            });
             acc += u;
-            l.cdf.push(acc);
+            cdf.push(acc);
         }
-        l.outward_only = vec![false; l.list.len()];
-        l
+        Lights {
+            list,
+            cdf,
+            of_sphere,
+        }
     }
 
-    /// Density with which a light subpath starts at a given point of light `j` in a given
-    /// direction, per unit area and steradian (selection included): `cos` (to the normal
-    /// on the emitting face) over π for a light that emits subpaths from its outer face
-    /// only, over 2π for both faces.
+    /// Light `j`.
     #[inline]
-    pub fn emission_pdf(&self, j: usize, cos: f32) -> f32 {
-        let solid = if self.outward_only[j] {
-            std::f32::consts::PI
-        } else {
-            std::f32::consts::TAU
-        };
-        self.area_pdf[j] * cos / solid
+    pub fn get(&self, j: usize) -> &SphereLight {
+        &self.list[j]
+    }
+
+    pub fn iter(&self) -> std::slice::Iter<'_, SphereLight> {
+        self.list.iter()
+    }
+
+    /// The offset bound of a point `y` on light `j` (for ending shadow rays before it).
+    #[inline]
+    pub fn point_err(&self, j: usize, y: Vec3) -> f32 {
+        self.list[j].err.at(y)
     }
 
     pub fn len(&self) -> usize {
@@ -245,7 +307,7 @@ impl Lights {
             point: point.as_vec3(),
             normal: normal.as_vec3(),
             wi: wi.as_vec3(),
-            pdf: (pdf_w * self.pmf[j] as f64) as f32,
+            pdf: (pdf_w * self.list[j].pmf as f64) as f32,
             emission: l.emission,
         })
     }
@@ -424,9 +486,9 @@ impl Lights {
         let ok =
             finite(wi[0]) & finite(wi[1]) & finite(wi[2]) & finite(pdf_w) & pdf_w.simd_gt(zero);
         let pmf = if same {
-            f64x4::splat(self.pmf[js[h]] as f64)
+            f64x4::splat(self.list[js[h]].pmf as f64)
         } else {
-            lanes4(h, |i| self.pmf[js[i]] as f64)
+            lanes4(h, |i| self.list[js[i]].pmf as f64)
         };
         let pdf = pdf_w * pmf;
         Cone4 {
@@ -464,7 +526,7 @@ impl Lights {
             }
             dist2 / (cos_l * 4.0 * PI * r * r)
         };
-        (pdf_w * self.pmf[j] as f64) as f32
+        (pdf_w * self.list[j].pmf as f64) as f32
     }
 }
 
@@ -472,23 +534,26 @@ impl Lights {
 mod tests {
     use super::*;
 
-    fn sphere(x: f64, r: f64, e: f32) -> SphereObj {
-        SphereObj {
-            centre: DVec3::new(x, 0.0, 0.0),
-            radius: r,
-            material: 0,
-            emission: Vec3::splat(e),
-        }
+    /// Lights on spheres of radius `r` at `(x, 0, 0)` emitting `e`; `e = 0` is a sphere
+    /// that does not emit.
+    fn lights(spheres: &[(f64, f64, f32)]) -> Lights {
+        let descs: Vec<LightDesc> = spheres
+            .iter()
+            .enumerate()
+            .filter(|(_, s)| s.2 > 0.0)
+            .map(|(i, &(x, r, e))| LightDesc::new(i, DVec3::new(x, 0.0, 0.0), r, Vec3::splat(e)))
+            .collect();
+        Lights::new(&descs, spheres.len())
     }
 
     #[test]
     fn eight_lane_sampling_matches_scalar_bit_for_bit() {
         use crate::rng::Rng;
-        let lights = Lights::new(&[
-            sphere(0.0, 600.0, 1.0),
-            sphere(1e3, 1e-3, 0.5),
-            sphere(-3.0, 1.0, 2.0),
-            sphere(2e3, 30.0, 2.0),
+        let lights = lights(&[
+            (0.0, 600.0, 1.0),
+            (1e3, 1e-3, 0.5),
+            (-3.0, 1.0, 2.0),
+            (2e3, 30.0, 2.0),
         ]);
         let mut rng = Rng::stream(11, 2, 3);
         let (mut some, mut inside) = (0, 0);
@@ -503,7 +568,7 @@ mod tests {
                 }
             });
             let xs: [Vec3; 8] = std::array::from_fn(|l| {
-                let light = &lights.list[js[l]];
+                let light = &lights.get(js[l]);
                 let dir = crate::sampling::uniform_sphere([rng.f32(), rng.f32()]).as_dvec3();
                 // Far, near, just outside, on, and inside the light's surface.
                 let k = [30.0, 2.0, 1.0 + 1e-4, 1.0, 0.5][(round + l) % 5];
@@ -531,8 +596,8 @@ mod tests {
                     "round {round} lane {l}"
                 );
                 some += usize::from(want.is_some());
-                let c = lights.list[js[l]].centre;
-                inside += usize::from((xs[l].as_dvec3() - c).length() < lights.list[js[l]].radius);
+                let c = lights.get(js[l]).centre;
+                inside += usize::from((xs[l].as_dvec3() - c).length() < lights.get(js[l]).radius);
             }
         }
         assert!(
@@ -545,11 +610,11 @@ mod tests {
     /// light 1e-12 as powerful as its neighbour included (an f32 CDF rounds it away).
     #[test]
     fn choose_realises_pmf_exactly_even_for_negligible_lights() {
-        let lights = Lights::new(&[
-            sphere(0.0, 600.0, 1.0),
-            sphere(1e3, 1e-3, 0.5),
-            sphere(0.0, 1.0, 0.0), // not a light
-            sphere(2e3, 30.0, 2.0),
+        let lights = lights(&[
+            (0.0, 600.0, 1.0),
+            (1e3, 1e-3, 0.5),
+            (0.0, 1.0, 0.0), // not a light
+            (2e3, 30.0, 2.0),
         ]);
         assert_eq!(lights.len(), 3);
         let mut counts = [0u64; 3];
@@ -561,18 +626,18 @@ mod tests {
             assert!(c > 0, "light {j} is never chosen");
             assert_eq!(
                 c as f64,
-                lights.pmf[j] as f64 * SELECT_UNITS as f64,
+                lights.get(j).pmf as f64 * SELECT_UNITS as f64,
                 "light {j}"
             );
-            sum += lights.pmf[j] as f64;
+            sum += lights.get(j).pmf as f64;
         }
         assert_eq!(sum, 1.0);
         // Proportional to power where power is resolvable.
         let p = [600.0f64 * 600.0, 1e-6 * 0.5, 900.0 * 2.0];
-        let ratio = (lights.pmf[2] as f64 / lights.pmf[0] as f64) / (p[2] / p[0]);
+        let ratio = (lights.get(2).pmf as f64 / lights.get(0).pmf as f64) / (p[2] / p[0]);
         assert!((ratio - 1.0).abs() < 1e-5, "{ratio}");
         let r = 30.0f64;
-        let area = lights.area_pdf[2] as f64 * 4.0 * PI * r * r;
-        assert!((area / lights.pmf[2] as f64 - 1.0).abs() < 1e-6);
+        let area = lights.get(2).area_pdf as f64 * 4.0 * PI * r * r;
+        assert!((area / lights.get(2).pmf as f64 - 1.0).abs() < 1e-6);
     }
 }

@@ -333,12 +333,12 @@ pub fn render_observed(
     progress: &(dyn Fn(u64, u64) + Sync),
     observe: &mut dyn FnMut(&Checkpoint),
 ) -> anyhow::Result<Output> {
-    let (w, h) = (scene.camera.width, scene.camera.height);
+    let (w, h) = (scene.camera().width, scene.camera().height);
     let tiles = tiles(w, h);
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(job.threads)
         .build()?;
-    let geometry = &scene.geometry;
+    let geometry = scene.geometry();
     let tracer = job.backend.tracer(geometry);
     let per_pass = (PATHS_PER_TILE / (TILE * TILE)).max(1);
     let mut film = Film::new(w, h);

@@ -66,7 +66,7 @@ fn a_million_spheres_are_refused_and_the_largest_file_is_bounded() {
     let t = Instant::now();
     let scene = Scene::load(&path).expect("a file within the limits loads");
     let secs = t.elapsed().as_secs_f64();
-    assert_eq!(scene.spheres.len(), n);
+    assert_eq!(scene.spheres().len(), n);
     drop(scene);
     std::fs::remove_dir_all(&dir).ok();
     if let (Some(b), Some(a)) = (before, peak_rss_mb()) {

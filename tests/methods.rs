@@ -29,7 +29,7 @@ fn pt_lt_and_bdpt_converge_to_the_same_image_on_every_scene() {
     for path in shipped_scenes() {
         let name = path.file_name().unwrap().to_string_lossy().into_owned();
         let scene = load(&path, w, h);
-        let depth = scene.render.max_depth.min(8);
+        let depth = scene.settings().max_depth.min(8);
         let base = Opts {
             spp: 64,
             seed: 100,

@@ -7,10 +7,9 @@
 
 use glam::{DVec3, Vec3};
 use neumann::integrator::mis::{self, MisMode, SubpathMis};
-use neumann::light::Lights;
+use neumann::light::{LightDesc, Lights};
 use neumann::material::{GaussianLobe, Material, Sampling};
 use neumann::rng::Rng;
-use neumann::scene::SphereObj;
 
 /// A path x0 (eye) .. xk (on the light): positions, normals, materials (None for the eye
 /// and the light point).
@@ -81,22 +80,17 @@ fn random_setup(r: &mut Rng, k: usize) -> Setup {
     x.push((c + ln.as_dvec3() * radius).as_vec3());
     n.push(ln);
     m.push(None);
-    let mut lights = Lights::new(&[
-        SphereObj {
-            centre: c,
-            radius,
-            material: 0,
-            emission: Vec3::ONE,
-        },
-        SphereObj {
-            centre: DVec3::new(9.0, 0.0, 0.0),
-            radius: 1.0,
-            material: 0,
-            emission: Vec3::splat(3.0),
-        },
-    ]);
-    // Lights that start subpaths from one face or from both.
-    lights.outward_only[0] = r.f32() < 0.5;
+    let lights = Lights::new(
+        &[
+            LightDesc {
+                // Lights that start subpaths from one face or from both.
+                outward_only: r.f32() < 0.5,
+                ..LightDesc::new(0, c, radius, Vec3::ONE)
+            },
+            LightDesc::new(1, DVec3::new(9.0, 0.0, 0.0), 1.0, Vec3::splat(3.0)),
+        ],
+        2,
+    );
     let forward = (x[1] - x[0]).normalize();
     Setup {
         path: Path { x, n, m },
@@ -141,19 +135,19 @@ fn bsdf_pdf(p: &Path, i: usize, from: usize, to: usize) -> f32 {
 fn emission_pdf_w(s: &Setup, toward: usize) -> f32 {
     let p = &s.path;
     let k = p.x.len() - 1;
-    let l = &s.lights.list[0];
+    let l = s.lights.get(0);
     let area = 1.0 / (4.0 * std::f32::consts::PI * (l.radius * l.radius) as f32);
-    let solid = if s.lights.outward_only[0] {
+    let solid = if s.lights.get(0).outward_only {
         std::f32::consts::PI
     } else {
         std::f32::consts::TAU
     };
-    s.lights.pmf[0] * area * cosv(p, k, toward) / solid
+    s.lights.get(0).pmf * area * cosv(p, k, toward) / solid
 }
 
 fn area_pdf(s: &Setup) -> f32 {
-    let l = &s.lights.list[0];
-    s.lights.pmf[0] / (4.0 * std::f32::consts::PI * (l.radius * l.radius) as f32)
+    let l = s.lights.get(0);
+    s.lights.get(0).pmf / (4.0 * std::f32::consts::PI * (l.radius * l.radius) as f32)
 }
 
 /// Brute-force density of strategy (s, t) for the path (Veach), or 0 if it cannot make it.

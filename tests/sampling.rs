@@ -7,11 +7,10 @@ use std::f64::consts::{PI, TAU};
 
 use common::{chi2, chi2_z};
 use glam::{DVec3, Vec3};
-use neumann::light::Lights;
+use neumann::light::{LightDesc, Lights};
 use neumann::material::{GaussianLobe, Material, Sampling, Transport, fresnel};
 use neumann::rng::Rng;
 use neumann::sampling::{angle_between, reflect, to_world};
-use neumann::scene::SphereObj;
 
 /// Bins directions by (cos θ, φ) in the frame of `axis`, `nt × np` bins over
 /// cos θ ∈ [zmin, 1] (directions below go to an "elsewhere" bin), and compares with
@@ -363,19 +362,13 @@ fn glossy_lobe_conserves_energy_and_is_reciprocal() {
 
 #[test]
 fn sphere_light_sampling_fits_from_outside_and_inside() {
-    let sphere = |c: DVec3, r: f64| SphereObj {
-        centre: c,
-        radius: r,
-        material: 0,
-        emission: Vec3::ONE,
-    };
     for (c, r, x) in [
         (DVec3::new(0.0, 3.0, 0.0), 1.0, Vec3::ZERO),
         (DVec3::new(0.0, 3.0, 0.0), 0.01, Vec3::ZERO),
         (DVec3::new(1.0, 0.5, 0.0), 1.2, Vec3::new(1.1, 1.6, 0.0)), // x just outside
         (DVec3::new(0.0, 0.0, 0.0), 2.0, Vec3::new(0.3, -0.5, 0.8)), // x inside
     ] {
-        let lights = Lights::new(&[sphere(c, r)]);
+        let lights = Lights::new(&[LightDesc::new(0, c, r, Vec3::ONE)], 1);
         let axis = (c - x.as_dvec3()).normalize_or(DVec3::Y).as_vec3();
         let dc = (c - x.as_dvec3()).length();
         let z = if dc > r {

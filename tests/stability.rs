@@ -165,9 +165,9 @@ fn load(name: &str) -> Scene {
 
 /// Pixels (with a one-pixel margin) onto which a light smaller than a pixel projects.
 fn tiny_light_pixels(scene: &Scene) -> Vec<bool> {
-    let cam = &scene.camera;
+    let cam = scene.camera();
     let mut m = vec![false; (W * H) as usize];
-    for l in &scene.lights.list {
+    for l in scene.lights().iter() {
         let v = l.centre - cam.eye;
         let pixel_angle = cam.fov.to_radians() / H as f64;
         if l.radius / v.length() > pixel_angle {
@@ -193,7 +193,7 @@ fn hard_scenes_render_stably_and_agree_with_their_references() {
     let mut failures = Vec::new();
     for case in CASES {
         let scene = load(case.file);
-        let depth = scene.render.max_depth.min(8);
+        let depth = scene.settings().max_depth.min(8);
         let base = Opts {
             spp: 32,
             seed: 7,

@@ -364,7 +364,7 @@ struct CameraHit {
 /// Projects surface point `x` (normal `n`, offset bound `err`) onto the image. `None` when
 /// it falls outside the image, behind the eye, or in front of the near plane.
 fn see(scene: &Scene, x: Vec3, n: Vec3, err: f32) -> Option<CameraHit> {
-    let cam = &scene.camera;
+    let cam = scene.camera();
     let v = x.as_dvec3() - cam.eye;
     let (px, py, depth) = cam.project(v)?;
     if depth <= cam.near {
@@ -437,11 +437,11 @@ fn render_tile_in(
     sc: &mut Scratch,
     out: &mut TileSamples,
 ) -> Option<()> {
-    let width = scene.camera.width;
+    let width = scene.camera().width;
     let slots = (tile.w * tile.h * n) as usize;
     out.reset(tile, first, n);
     out.light_paths = slots as u64;
-    if scene.lights.is_empty() && cfg.light_only {
+    if scene.lights().is_empty() && cfg.light_only {
         return Some(());
     }
     let Scratch {
@@ -466,7 +466,7 @@ fn render_tile_in(
             }
         }
     }
-    if !scene.lights.is_empty() {
+    if !scene.lights().is_empty() {
         trace_light(
             scene,
             tracer,
@@ -671,26 +671,26 @@ fn emit_one_at_a_time(
     shadow: &mut RayBatch,
     pending: &mut PendingBatch,
 ) {
-    let lights = &scene.lights;
+    let lights = scene.lights();
     let m = cfg.mis;
-    let area = scene.camera.image_plane_area() as f32;
+    let area = scene.camera().image_plane_area() as f32;
     let weighted = !cfg.light_only;
     for (slot, &(pixel, sample, _, _)) in coords.iter().enumerate() {
         let mut rng = Rng::stream(seed ^ LIGHT_STREAM, pixel, sample);
         let j = lights.choose(rng.f32());
-        let l = &lights.list[j];
+        let l = &lights.get(j);
         let ns = uniform_sphere([rng.f32(), rng.f32()]);
         let y0 = (l.centre + ns.as_dvec3() * l.radius).as_vec3();
-        let inward = rng.f32() < 0.5 && !lights.outward_only[j];
+        let inward = rng.f32() < 0.5 && !lights.get(j).outward_only;
         let face = if inward { -ns } else { ns };
         let dir = to_world(cosine_hemisphere([rng.f32(), rng.f32()]), face);
         let cos_y0 = dir.dot(face);
-        let area_pdf = lights.area_pdf[j];
-        let emission_pdf_w = lights.emission_pdf(j, cos_y0);
+        let area_pdf = lights.get(j).area_pdf;
+        let emission_pdf_w = lights.get(j).emission_pdf(cos_y0);
         if !(cos_y0 > 0.0 && emission_pdf_w > 0.0) {
             continue;
         }
-        let err_y0 = scene.light_point_err(j, y0);
+        let err_y0 = scene.lights().point_err(j, y0);
         // Strategy (1, 1): the light point itself, seen by the camera.
         if cfg.max_depth >= 1
             && let Some(c) = see(scene, y0, ns, err_y0)
@@ -753,9 +753,9 @@ fn emit_in_lanes(
     shadow: &mut RayBatch,
     pending: &mut PendingBatch,
 ) {
-    let lights = &scene.lights;
+    let lights = scene.lights();
     let all = EmitLight::all(scene);
-    let eye = join::Eye::of(&scene.camera);
+    let eye = join::Eye::of(scene.camera());
     let strategy = f32x8::splat(f32::from_bits(strategy_index(1, 1) as u32));
     for (c, chunk) in coords.chunks(LANES).enumerate() {
         let mut d = Draws8::default();
@@ -767,7 +767,7 @@ fn emit_in_lanes(
             let j = lights.choose(rng.f32());
             d.light[l] = j;
             d.point[l] = [rng.f32(), rng.f32()];
-            if rng.f32() < 0.5 && !lights.outward_only[j] {
+            if rng.f32() < 0.5 && !lights.get(j).outward_only {
                 d.inward |= 1 << l;
             }
             d.dir[l] = [rng.f32(), rng.f32()];
@@ -827,7 +827,7 @@ fn splat_to_camera(
     shadow: &mut RayBatch,
     pending: &mut PendingBatch,
 ) {
-    let cam = &scene.camera;
+    let cam = scene.camera();
     let area = cam.image_plane_area() as f32;
     if !lanes {
         for y in vertices {
@@ -955,7 +955,7 @@ fn light_step(
             let nee = if s.light == Some(p.light) {
                 0.0
             } else {
-                scene.lights.pdf(p.light, s.x, p.y0)
+                scene.lights().pdf(p.light, s.x, p.y0)
             };
             mis = SubpathMis::light_first_hit(m, nee, p.emission_pdf_w, p.cos_y0, cos_in);
         } else {
@@ -1160,7 +1160,7 @@ fn camera_starts_one_at_a_time(
     paths: &mut Vec<CameraPath>,
     rays: &mut RayBatch,
 ) {
-    let cam = &scene.camera;
+    let cam = scene.camera();
     let area = cam.image_plane_area() as f32;
     let forward = cam.forward.as_vec3();
     let near = cam.near as f32;
@@ -1192,7 +1192,7 @@ fn camera_starts_in_lanes(
     paths: &mut Vec<CameraPath>,
     rays: &mut RayBatch,
 ) {
-    let cam = &scene.camera;
+    let cam = scene.camera();
     let area = cam.image_plane_area() as f32;
     let (eye, base, dx, dy, near) = cam.f32_frame();
     let sp = |v: Vec3| [f32x8::splat(v.x), f32x8::splat(v.y), f32x8::splat(v.z)];
@@ -1258,7 +1258,7 @@ fn nee_draws(
     sampled: &mut Vec<bool>,
     nee: &mut Vec<u32>,
 ) {
-    let lights = &scene.lights;
+    let lights = scene.lights();
     nee.clear();
     nee.resize(paths.len(), NO_DRAW);
     if lights.is_empty() {
@@ -1446,13 +1446,13 @@ fn camera_step(
     shadow: &mut RayBatch,
     pending: &mut PendingBatch,
 ) -> Option<Ray> {
-    let lights = &scene.lights;
+    let lights = scene.lights();
     let m = cfg.mis;
     let ray = rays.get(i);
     let slot = p.slot as usize;
     if !hit.is_hit() {
         // Only camera paths can see the background.
-        let v = p.beta * scene.background;
+        let v = p.beta * scene.background();
         values[slot] += v;
         if cfg.record_strategies && v != Vec3::ZERO {
             records.push(StrategyRecord {
@@ -1481,15 +1481,15 @@ fn camera_step(
     let depth = p.depth; // camera vertices: t = depth + 1
     // (0, t): an emitter hit.
     if let Some(j) = s.light {
-        let l = &lights.list[j];
-        let area_pdf = lights.area_pdf[j];
+        let l = &lights.get(j);
+        let area_pdf = lights.get(j).area_pdf;
         let direct = depth == 1;
         let nee = if direct || p.prev_light == Some(j) {
             0.0
         } else {
             lights.pdf(j, p.prev_x, s.x)
         };
-        let emission_pdf_w = lights.emission_pdf(j, cos_in);
+        let emission_pdf_w = lights.get(j).emission_pdf(cos_in);
         let w = mis::weight_emitter_hit(
             m,
             &p.mis,
@@ -1533,12 +1533,12 @@ fn camera_step(
                     ls.pdf,
                     pdf_fwd,
                     pdf_rev,
-                    lights.emission_pdf(j, cos_light),
+                    lights.get(j).emission_pdf(cos_light),
                     cos_cam,
                     cos_light,
                 );
                 let value = p.beta * f * ls.emission * (cos_cam * w / ls.pdf);
-                let err_y = scene.light_point_err(j, ls.point);
+                let err_y = scene.lights().point_err(j, ls.point);
                 if value.max_element() > 0.0
                     && let Some(r) = shadow_ray(s.x, s.n, s.err, ls.point, err_y)
                 {
@@ -1635,12 +1635,12 @@ mod tests {
         let scene = Scene::parse(&src, "cornell.toml")
             .expect("cornell.toml parses")
             .with_size(64, 48);
-        let cam = &scene.camera;
+        let cam = scene.camera();
         let area = cam.image_plane_area() as f32;
         let eye = join::Eye::of(cam);
         // Light subpaths store no vertex on a mirror.
-        let prims: Vec<u32> = (0..(scene.geometry.spheres().len() + scene.geometry.planes().len())
-            as u32)
+        let prims: Vec<u32> = (0..(scene.geometry().spheres().len()
+            + scene.geometry().planes().len()) as u32)
             .filter(|&id| !scene.material_of(id).is_delta())
             .collect();
         let mut rng = Rng::stream(9, 8, 7);
@@ -1779,12 +1779,15 @@ mod tests {
         let scene = Scene::parse(&src, "cornell.toml")
             .expect("the scene parses")
             .with_size(64, 48);
-        let lights = &scene.lights;
+        let lights = scene.lights();
         assert_eq!(lights.len(), 3);
-        assert!(!lights.outward_only[1], "the glass light emits inward too");
-        let huge = lights.list[2].sphere;
+        assert!(
+            !lights.get(1).outward_only,
+            "the glass light emits inward too"
+        );
+        let huge = lights.get(2).sphere;
         assert!(matches!(
-            scene.geometry.spheres().anchor(huge),
+            scene.geometry().spheres().anchor(huge),
             neumann_kernels::Anchor::Surface
         ));
         type Bits = Vec<u32>;

@@ -17,7 +17,8 @@ use wide::{f32x8, f64x4};
 
 use super::join::{Eye, HALF, Splat8, dot8, max_element8, mis4, see8, widen};
 use super::mis::MisMode;
-use crate::scene::{LightErr, OFFSET_EPS, Scene};
+use crate::offset::{OFFSET_EPS, PointErr};
+use crate::scene::Scene;
 
 const LANES: usize = 2 * HALF;
 
@@ -30,28 +31,28 @@ pub(super) struct EmitLight {
     area_pdf: f32,
     /// π for a light that emits from its outer face only, 2π for both faces.
     solid: f32,
-    /// The constants of its points' offset bound ([`Scene::light_point_err`]).
-    err: LightErr,
+    /// The constants of its points' offset bound ([`PointErr::at`]).
+    err: PointErr,
 }
 
 impl EmitLight {
     /// Every light of `scene`, by index.
     pub(super) fn all(scene: &Scene) -> Vec<EmitLight> {
-        let lights = &scene.lights;
+        let lights = scene.lights();
         (0..lights.len())
             .map(|j| {
-                let l = &lights.list[j];
+                let l = &lights.get(j);
                 EmitLight {
                     centre: l.centre,
                     radius: l.radius,
                     emission: l.emission,
-                    area_pdf: lights.area_pdf[j],
-                    solid: if lights.outward_only[j] {
+                    area_pdf: lights.get(j).area_pdf,
+                    solid: if lights.get(j).outward_only {
                         std::f32::consts::PI
                     } else {
                         TAU
                     },
-                    err: scene.light_err[j],
+                    err: l.err,
                 }
             })
             .collect()

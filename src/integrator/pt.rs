@@ -163,7 +163,7 @@ fn render_tile_in(
     sc: &mut Scratch,
     out: &mut TileSamples,
 ) -> Option<()> {
-    let width = scene.camera.width;
+    let width = scene.camera().width;
     out.reset(tile, first, n);
     sc.paths.clear();
     sc.rays.clear();
@@ -175,7 +175,9 @@ fn render_tile_in(
             for k in 0..n {
                 let slot = (py * tile.w + px) * n + k;
                 let mut rng = Rng::stream(seed, pixel, (first + k) as u64);
-                let (o, d) = scene.camera.ray(x as f32 + rng.f32(), y as f32 + rng.f32());
+                let (o, d) = scene
+                    .camera()
+                    .ray(x as f32 + rng.f32(), y as f32 + rng.f32());
                 rays.push(neumann_kernels::Ray::new(o, d, 0.0, f32::INFINITY));
                 paths.push(Path {
                     slot,
@@ -280,11 +282,11 @@ fn step(
     values: &mut [Vec3],
     events: &mut Vec<NextEvent>,
 ) -> Option<neumann_kernels::Ray> {
-    let lights = &scene.lights;
+    let lights = scene.lights();
     let ray = rays.get(i);
     let slot = p.slot as usize;
     if !hit.is_hit() {
-        values[slot] += p.beta * scene.background;
+        values[slot] += p.beta * scene.background();
         return None;
     }
     let depth = p.depth + 1;
@@ -292,7 +294,7 @@ fn step(
     let wo = -ray.dir;
     // Emission, weighted against the light sampling that could have found it.
     if let Some(j) = s.light {
-        let le = lights.list[j].emission;
+        let le = lights.get(j).emission;
         let w = if cfg.nee && !p.prev_delta && p.depth > 0 {
             let pl = if p.prev_light == j as u32 {
                 0.0
@@ -358,7 +360,7 @@ fn lights_sample(
     samples: &mut Vec<LightSample>,
     sampled: &mut Vec<bool>,
 ) {
-    scene.lights.sample_each(
+    scene.lights().sample_each(
         events.len(),
         lanes,
         |i| (events[i].light as usize, events[i].x, events[i].u),
@@ -389,7 +391,7 @@ fn next_events(
         };
         let w = power_heuristic(ls.pdf, pb);
         let value = e.beta * f * ls.emission * (ls.wi.dot(e.n).abs() * w / ls.pdf);
-        let err_y = scene.light_point_err(e.light as usize, ls.point);
+        let err_y = scene.lights().point_err(e.light as usize, ls.point);
         if value.max_element() > 0.0
             && let Some(r) = shadow_ray(e.x, e.n, e.err, ls.point, err_y)
         {

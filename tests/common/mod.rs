@@ -70,7 +70,7 @@ pub fn render(scene: &Scene, o: Opts) -> Film {
         budget: Budget::Spp(o.spp),
         method: o.method,
         pt: PtConfig {
-            max_depth: o.max_depth.unwrap_or(scene.render.max_depth),
+            max_depth: o.max_depth.unwrap_or(scene.settings().max_depth),
             nee: o.nee,
             ..PtConfig::default()
         },
@@ -153,17 +153,19 @@ pub fn chi2(observed: &[u64], prob: &[f64], n: u64) -> (f64, f64) {
 /// the scene (light subpaths never start at the background). Found by tracing a 4×4 grid of
 /// primary rays per pixel.
 pub fn lt_blind(scene: &Scene) -> Vec<bool> {
-    let (w, h) = (scene.camera.width, scene.camera.height);
+    let (w, h) = (scene.camera().width, scene.camera().height);
     let mut blind = vec![false; (w * h) as usize];
     for y in 0..h {
         for x in 0..w {
             for k in 0..16 {
                 let (fx, fy) = ((k % 4) as f32 + 0.5, (k / 4) as f32 + 0.5);
-                let (o, d) = scene.camera.ray(x as f32 + fx / 4.0, y as f32 + fy / 4.0);
-                let hit =
-                    scene
-                        .geometry
-                        .intersect(&neumann::kernels::Ray::new(o, d, 0.0, f32::INFINITY));
+                let (o, d) = scene.camera().ray(x as f32 + fx / 4.0, y as f32 + fy / 4.0);
+                let hit = scene.geometry().intersect(&neumann::kernels::Ray::new(
+                    o,
+                    d,
+                    0.0,
+                    f32::INFINITY,
+                ));
                 let hard = hit.is_hit()
                     && match scene.material_of(hit.prim) {
                         Material::Glossy { lobe, .. } => lobe.sigma < 10f32.to_radians(),
@@ -181,7 +183,7 @@ pub fn lt_blind(scene: &Scene) -> Vec<bool> {
 /// Block means over `k` independent renders (seeds `base..base+k`) and their standard
 /// errors (spread across renders / √k).
 pub fn block_stats(scene: &Scene, o: Opts, k: u64, b: u32) -> (Vec<[f64; 3]>, Vec<[f64; 3]>) {
-    let (w, h) = (scene.camera.width, scene.camera.height);
+    let (w, h) = (scene.camera().width, scene.camera().height);
     let nb = ((w / b) * (h / b)) as usize;
     let mut sum = vec![[0.0f64; 3]; nb];
     let mut sum2 = vec![[0.0f64; 3]; nb];

@@ -1,0 +1,68 @@
+//! Error bounds of surface points: how far off its surface a point may lie as the kernels
+//! compute it, so that a ray spawned from it starts on the right side, and a shadow ray
+//! toward it stops short of it by exactly that bound.
+//!
+//! The kernels' error in the constant term `C` of a sphere for an origin at height `h` above
+//! it is about `2r·ε·(|o| + |c|)` (compact) or `2r·ε·|o - p|` (anchored at `p`), against
+//! `C ≈ 2 r h`; planes lose about `ε·(|o| + |p|)` in `n·(p - o)`. A bound of
+//! [`OFFSET_ULPS`] times that keeps a ray's origin on its side of the surface with room for
+//! the rounding of the offset itself.
+
+use glam::Vec3;
+
+/// Multiple of f32 epsilon in the offset bounds.
+pub const OFFSET_ULPS: f32 = 8.0;
+
+/// The relative offset bound: a point's bound is `OFFSET_EPS` times its scale.
+pub const OFFSET_EPS: f32 = f32::EPSILON * OFFSET_ULPS;
+
+/// The largest magnitude of a vector's components.
+#[inline]
+pub fn max_abs(v: Vec3) -> f32 {
+    v.abs().max_element()
+}
+
+/// What the offset bound of a point `y` on one sphere needs of it, kept once per sphere:
+/// the scale is `(max|y| + k0) + k1` about the centre (`k0` the centre's largest magnitude,
+/// `k1` the radius), or `max|y| + max|y − anchor|` for a huge sphere anchored at its
+/// surface.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PointErr {
+    pub surface_anchor: bool,
+    pub anchor: Vec3,
+    pub k0: f32,
+    pub k1: f32,
+}
+
+impl PointErr {
+    /// The bound of a compact sphere of centre `c` and radius `r`, as stored in f32.
+    pub fn compact(c: Vec3, r: f32) -> PointErr {
+        PointErr {
+            surface_anchor: false,
+            anchor: c,
+            k0: max_abs(c),
+            k1: r,
+        }
+    }
+
+    /// The bound of a huge sphere anchored at its surface point `anchor`.
+    pub fn anchored(anchor: Vec3, r: f32) -> PointErr {
+        PointErr {
+            surface_anchor: true,
+            anchor,
+            k0: max_abs(anchor),
+            k1: r,
+        }
+    }
+
+    /// The offset bound of point `y` on the sphere.
+    #[inline]
+    pub fn at(&self, y: Vec3) -> f32 {
+        let scale = if self.surface_anchor {
+            max_abs(y) + max_abs(y - self.anchor)
+        } else {
+            max_abs(y) + self.k0 + self.k1
+        };
+        OFFSET_EPS * scale
+    }
+}
