@@ -8,7 +8,7 @@
 use std::time::Duration;
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
-use neumann::bench::{Kernel, Output, RayKind, pass_on_this_thread, rays, scene};
+use neumann::tools::bench::{Kernel, Output, RayKind, pass_on_this_thread, rays, scene};
 use neumann::tracer::Backend;
 
 const SPHERES: [usize; 7] = [1, 4, 9, 16, 64, 256, 1024];

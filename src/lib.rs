@@ -9,10 +9,8 @@
 
 pub use neumann_kernels as kernels;
 
-pub mod bench;
 pub mod camera;
 pub mod cli;
-pub mod curve;
 pub mod film;
 pub mod image_io;
 pub mod integrator;
@@ -20,10 +18,9 @@ pub mod light;
 pub mod material;
 pub mod metrics;
 pub mod offset;
-pub mod plot;
 pub mod render;
 pub mod rng;
 pub mod sampling;
 pub mod scene;
-pub mod speedup;
+pub mod tools;
 pub mod tracer;

@@ -16,7 +16,7 @@ use crate::sampling::{
 };
 
 /// How non-delta BSDFs draw directions.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Sampling {
     /// Cosine for diffuse, the Gaussian lobe for glossy.

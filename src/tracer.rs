@@ -19,7 +19,7 @@ pub trait Tracer: Sync {
 }
 
 /// Which tracer to use.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Backend {
     /// One ray at a time (the reference).

@@ -34,7 +34,7 @@
 //! path with density 1e-35 already overflows it).
 
 /// Which weighting heuristic.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum MisMode {
     /// Veach's power heuristic, exponent 2.

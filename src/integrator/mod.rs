@@ -205,7 +205,7 @@ impl TileSamples {
 }
 
 /// Integration method.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Method {
     /// Path tracing: camera → light, next-event estimation + BSDF sampling by MIS.

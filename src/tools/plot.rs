@@ -21,7 +21,7 @@ fn font() {
         let _ = register_font(
             "sans-serif",
             FontStyle::Normal,
-            include_bytes!("assets/DejaVuSans.ttf"),
+            include_bytes!("../assets/DejaVuSans.ttf"),
         );
     });
 }

@@ -18,7 +18,7 @@ pub const HALF: f32 = 10.0;
 pub const BATCH: usize = 4096;
 
 /// Which rays to trace.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum RayKind {
     /// Primary rays of a pinhole camera, in scanline order (neighbours in a packet are close).
@@ -28,7 +28,7 @@ pub enum RayKind {
 }
 
 /// Closest hit or any hit.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Kernel {
     /// Closest hit (t and primitive id), rays unbounded.

@@ -13,13 +13,13 @@ use crate::integrator::Method;
 use crate::integrator::mis::MisMode;
 use crate::integrator::pt::PtConfig;
 use crate::metrics::{RELMSE_EPSILON, compare};
-use crate::plot::{self, LogLog, Series};
 use crate::render::{Budget, Job, render, render_observed};
 use crate::scene::Scene;
+use crate::tools::plot::{self, LogLog, Series};
 use crate::tracer::Backend;
 
 /// What the x axis of the chart is.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum XAxis {
     /// Render time in seconds.
     Time,
@@ -49,7 +49,6 @@ pub struct Settings {
     pub budget: f64,
     pub threads: usize,
     pub out: PathBuf,
-    pub target: f64,
     pub x: XAxis,
     pub reference: Reference,
     pub seed: u64,
