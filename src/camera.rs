@@ -1,5 +1,6 @@
 //! The pinhole camera, with an optional near plane where primary rays start.
 
+use crate::num::positive64;
 use glam::{DVec3, Vec3};
 
 /// A pinhole camera. Primary rays start on the near plane (`near` along the view direction,
@@ -113,7 +114,7 @@ impl Camera {
     #[inline]
     pub fn project(&self, v: DVec3) -> Option<(f64, f64, f64)> {
         let depth = v.dot(self.forward);
-        if !(depth > 0.0) {
+        if !positive64(depth) {
             return None;
         }
         let inv = 1.0 / depth;

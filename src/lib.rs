@@ -3,9 +3,7 @@
 //! `neumann-kernels` (re-exported as [`kernels`]) answers ray–primitive queries; this crate
 //! builds the renderer on top of it through the [`tracer::Tracer`] seam.
 
-// `!(x > 0.0)` is how this crate says "not positive, or NaN"; the lint's suggested
-// `partial_cmp` form hides exactly the NaN case the test is there for.
-#![allow(clippy::neg_cmp_op_on_partial_ord)]
+#![forbid(unsafe_code)]
 
 pub use neumann_kernels as kernels;
 
@@ -17,6 +15,7 @@ pub mod integrator;
 pub mod light;
 pub mod material;
 pub mod metrics;
+pub mod num;
 pub mod offset;
 pub mod render;
 pub mod rng;

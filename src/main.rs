@@ -1,3 +1,7 @@
+//! The `neumann` command: parses the arguments and runs them (see [`neumann::cli`]).
+
+#![forbid(unsafe_code)]
+
 use clap::Parser;
 
 fn main() {

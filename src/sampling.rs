@@ -2,6 +2,7 @@
 
 use std::f32::consts::{FRAC_1_PI, TAU};
 
+use crate::num::positive;
 use glam::Vec3;
 
 /// `local` (z up) expressed in the frame whose z axis is `n`.
@@ -51,7 +52,7 @@ pub fn uniform_sphere(u: [f32; 2]) -> Vec3 {
 /// `h(a, b) + h(b, a) = 1` for all non-negative densities (½ each when both are infinite).
 #[inline]
 pub fn power_heuristic(a: f32, b: f32) -> f32 {
-    if !(a > 0.0) {
+    if !positive(a) {
         return 0.0;
     }
     let r = b / a;

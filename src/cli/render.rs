@@ -145,7 +145,7 @@ impl Settings {
             (None, None) => Budget::Spp(file.spp),
         };
         let exposure = a.exposure.unwrap_or(file.exposure);
-        if !(exposure.abs() as f64 <= limits::MAX_EXPOSURE) {
+        if exposure.is_nan() || exposure.abs() as f64 > limits::MAX_EXPOSURE {
             bail!(
                 "--exposure must be in -{0}..={0} stops, got {exposure}",
                 limits::MAX_EXPOSURE

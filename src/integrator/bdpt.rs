@@ -38,6 +38,7 @@ use super::{
 };
 use crate::light::LightSample;
 use crate::material::{Material, Sampling, Transport};
+use crate::num::positive;
 use crate::rng::Rng;
 use crate::sampling::{cosine_hemisphere, to_world, uniform_sphere};
 use crate::scene::Scene;
@@ -380,7 +381,7 @@ fn see(scene: &Scene, x: Vec3, n: Vec3, err: f32) -> Option<CameraHit> {
     let side = if to_eye.dot(n) >= 0.0 { err } else { -err };
     let o = x + n * side;
     let tmax = (d - cam.near * d / depth) as f32 - err;
-    if !(tmax > 0.0) {
+    if !positive(tmax) {
         return None;
     }
     let (w, h) = (cam.width, cam.height);
@@ -943,7 +944,7 @@ fn light_step(
     let s = scene.surface(hit.prim, ray.origin, ray.dir, hit.t);
     let wi = -ray.dir;
     let cos_in = wi.dot(s.n).abs();
-    if !(cos_in > 0.0) {
+    if !positive(cos_in) {
         return None;
     }
     // The MIS state is read only by BDPT's weights (light tracing weighs every splat 1).
@@ -1018,7 +1019,7 @@ fn scatter(
 ) -> Option<Vec3> {
     let bs = mat.sample(wo, n, rng, cfg.sampling, transport)?;
     let cos_out = bs.wi.dot(n).abs();
-    if !(cos_out > 0.0) {
+    if !positive(cos_out) {
         return None;
     }
     if !cfg.light_only {
@@ -1027,12 +1028,12 @@ fn scatter(
     *beta *= bs.weight;
     if depth >= cfg.rr_start {
         let q = (beta.max_element() * rr_scale).min(0.95);
-        if !(rng.f32() < q) {
+        if rng.f32() >= q {
             return None;
         }
         *beta /= q;
     }
-    if !(beta.max_element() > 0.0) {
+    if !positive(beta.max_element()) {
         return None;
     }
     Some(bs.wi)
@@ -1468,7 +1469,7 @@ fn camera_step(
     let s = scene.surface(hit.prim, ray.origin, ray.dir, hit.t);
     let wo = -ray.dir;
     let cos_in = wo.dot(s.n).abs();
-    if !(cos_in > 0.0) {
+    if !positive(cos_in) {
         return None;
     }
     let dist = if p.depth == 0 {

@@ -30,6 +30,7 @@ use super::mis::{self, MisMode, SubpathMis};
 use super::shadow_ray;
 use crate::camera::Camera;
 use crate::material::{Material, Sampling, facing};
+use crate::num::positive;
 use crate::sampling::INV_PI;
 
 /// Lanes of a half batch: the light vertices of one [`LightBlock`].
@@ -74,7 +75,7 @@ fn join_ray(x: Vec3, nx: Vec3, ex: f32, y: Vec3, ny: Vec3, ey: f32) -> Option<Ra
 pub(super) fn join(m: MisMode, sampling: Sampling, z: &End, y: &End) -> Option<Joined> {
     let d = y.x - z.x;
     let dist2 = d.length_squared();
-    if !(dist2 > 0.0) {
+    if !positive(dist2) {
         return None;
     }
     let dir = d / dist2.sqrt();
@@ -85,7 +86,7 @@ pub(super) fn join(m: MisMode, sampling: Sampling, z: &End, y: &End) -> Option<J
         m, &z.mis, &y.mis, cam_fwd, cam_rev, light_fwd, light_rev, cos_cam, cos_light, dist2,
     );
     let value = z.beta * f_cam * f_light * y.beta * (cos_cam * cos_light / dist2 * w);
-    if !(value.max_element() > 0.0) {
+    if !positive(value.max_element()) {
         return None;
     }
     let ray = join_ray(z.x, z.n, z.err, y.x, y.n, y.err)?;

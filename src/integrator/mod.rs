@@ -9,6 +9,7 @@ pub mod pt;
 use glam::Vec3;
 use neumann_kernels::{Ray, RayBatch};
 
+use crate::num::positive;
 use crate::tracer::Tracer;
 
 /// A ray leaving surface point `x` (normal `n`, offset bound `err`) in direction `dir`
@@ -29,7 +30,7 @@ pub fn shadow_ray(x: Vec3, n: Vec3, err: f32, y: Vec3, err_y: f32) -> Option<Ray
     let d = y - o;
     let dist = d.length();
     let tmax = dist - err_y;
-    if !(tmax > 0.0) {
+    if !positive(tmax) {
         return None;
     }
     Some(Ray::new(o, d / dist, 0.0, tmax))

@@ -19,6 +19,7 @@ use neumann_kernels::{Hit, RayBatch};
 use super::{RayCounts, Tile, TileSamples, occlude_wave, retain_flagged, shadow_ray, spawn};
 use crate::light::LightSample;
 use crate::material::{Sampling, Transport};
+use crate::num::positive;
 use crate::rng::Rng;
 use crate::sampling::power_heuristic;
 use crate::scene::Scene;
@@ -335,12 +336,12 @@ fn step(
     p.beta *= bs.weight;
     if depth >= cfg.rr_start {
         let q = p.beta.max_element().min(0.95);
-        if !(p.rng.f32() < q) {
+        if p.rng.f32() >= q {
             return None;
         }
         p.beta /= q;
     }
-    if !(p.beta.max_element() > 0.0) {
+    if !positive(p.beta.max_element()) {
         return None;
     }
     p.depth = depth;
