@@ -1,7 +1,7 @@
 //! Criterion benchmarks of whole renders: samples per second at 256×192 on 2 threads, for
 //! smallpt.toml with `--nee off` (the estimator smallpt itself uses), smallpt.toml and
 //! cornell.toml with NEE, and many.toml (1024 spheres), on the scalar and packet backends;
-//! and cornell.toml by BDPT (issue 4's packet/scalar target, at 16 spp: two passes) and by
+//! and cornell.toml by BDPT (at 16 spp: two passes) and by
 //! light tracing. `cargo bench --bench render`.
 
 use std::path::Path;

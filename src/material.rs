@@ -243,119 +243,144 @@ impl Material {
         transport: Transport,
     ) -> Option<BsdfSample> {
         match self {
-            Material::Diffuse { albedo } => {
-                let (nf, cos_o) = facing(wo, n);
-                let u = [rng.f32(), rng.f32()];
-                match sampling {
-                    Sampling::Importance => {
-                        let l = cosine_hemisphere(u);
-                        if l.z <= 0.0 {
-                            return None;
-                        }
-                        Some(BsdfSample {
-                            wi: to_world(l, nf),
-                            weight: *albedo,
-                            pdf: l.z * INV_PI,
-                            rev_pdf: cos_o * INV_PI,
-                            delta: false,
-                        })
-                    }
-                    Sampling::Uniform => {
-                        let l = uniform_hemisphere(u);
-                        Some(BsdfSample {
-                            wi: to_world(l, nf),
-                            weight: *albedo * (2.0 * l.z),
-                            pdf: UNIFORM_HEMISPHERE_PDF,
-                            rev_pdf: UNIFORM_HEMISPHERE_PDF,
-                            delta: false,
-                        })
-                    }
+            Material::Diffuse { albedo } => sample_diffuse(*albedo, wo, n, rng, sampling),
+            Material::Glossy { albedo, lobe } => match sampling {
+                Sampling::Importance => sample_lobe(*albedo, lobe, wo, n, rng),
+                Sampling::Uniform => {
+                    let (nf, _) = facing(wo, n);
+                    let wi = to_world(uniform_hemisphere([rng.f32(), rng.f32()]), nf);
+                    let f = self.eval(wo, wi, n);
+                    Some(BsdfSample {
+                        wi,
+                        weight: f * (wi.dot(nf).max(0.0) / UNIFORM_HEMISPHERE_PDF),
+                        pdf: UNIFORM_HEMISPHERE_PDF,
+                        rev_pdf: UNIFORM_HEMISPHERE_PDF,
+                        delta: false,
+                    })
                 }
-            }
-            Material::Glossy { albedo, lobe } => {
-                let (nf, cos_o) = facing(wo, n);
-                match sampling {
-                    Sampling::Importance => {
-                        let r = reflect(wo, nf);
-                        let wi = to_world(lobe.sample(rng)?, r);
-                        let cos_i = wi.dot(nf);
-                        if cos_i <= 0.0 || cos_o <= 0.0 {
-                            return None;
-                        }
-                        // The lobe is symmetric: wo is at the same angle from the mirror
-                        // direction of wi, so the reverse density is the forward one.
-                        let pdf = lobe.density(angle_between(wi, r));
-                        Some(BsdfSample {
-                            wi,
-                            weight: *albedo * (cos_i / cos_i.max(cos_o)),
-                            pdf,
-                            rev_pdf: pdf,
-                            delta: false,
-                        })
-                    }
-                    Sampling::Uniform => {
-                        let u = [rng.f32(), rng.f32()];
-                        let wi = to_world(uniform_hemisphere(u), nf);
-                        let f = self.eval(wo, wi, n);
-                        Some(BsdfSample {
-                            wi,
-                            weight: f * (wi.dot(nf).max(0.0) / UNIFORM_HEMISPHERE_PDF),
-                            pdf: UNIFORM_HEMISPHERE_PDF,
-                            rev_pdf: UNIFORM_HEMISPHERE_PDF,
-                            delta: false,
-                        })
-                    }
-                }
-            }
+            },
             Material::Mirror { reflectance } => {
                 let (nf, _) = facing(wo, n);
-                Some(BsdfSample {
-                    wi: reflect(wo, nf),
-                    weight: *reflectance,
-                    pdf: 0.0,
-                    rev_pdf: 0.0,
-                    delta: true,
-                })
+                Some(BsdfSample::delta(reflect(wo, nf), *reflectance))
             }
-            Material::Glass { ior, tint } => {
-                let cos_n = wo.dot(n);
-                let entering = cos_n > 0.0;
-                let (eta_i, eta_t, nf) = if entering {
-                    (1.0, *ior, n)
-                } else {
-                    (*ior, 1.0, -n)
-                };
-                let c = cos_n.abs();
-                let eta = eta_i / eta_t;
-                let sin2_t = eta * eta * (1.0 - c * c).max(0.0);
-                let u = rng.f32();
-                let reflect_it = |w: Vec3| BsdfSample {
-                    wi: reflect(w, nf),
-                    weight: *tint,
-                    pdf: 0.0,
-                    rev_pdf: 0.0,
-                    delta: true,
-                };
-                if sin2_t >= 1.0 {
-                    return Some(reflect_it(wo)); // total internal reflection
-                }
-                let cos_t = (1.0 - sin2_t).sqrt();
-                if u < fresnel(c, cos_t, eta_i, eta_t) {
-                    return Some(reflect_it(wo));
-                }
-                let wi = (-wo * eta + nf * (eta * c - cos_t)).normalize();
-                let scale = match transport {
-                    Transport::Radiance => eta * eta,
-                    Transport::Importance => 1.0,
-                };
-                Some(BsdfSample {
-                    wi,
-                    weight: *tint * scale,
-                    pdf: 0.0,
-                    rev_pdf: 0.0,
-                    delta: true,
-                })
-            }
+            Material::Glass { ior, tint } => Some(sample_glass(*ior, *tint, wo, n, rng, transport)),
         }
     }
+}
+
+impl BsdfSample {
+    /// A specular sample (its densities are meaningless).
+    #[inline(always)]
+    fn delta(wi: Vec3, weight: Vec3) -> BsdfSample {
+        BsdfSample {
+            wi,
+            weight,
+            pdf: 0.0,
+            rev_pdf: 0.0,
+            delta: true,
+        }
+    }
+}
+
+/// A diffuse direction: cosine-weighted, or uniform over the hemisphere.
+#[inline(always)]
+fn sample_diffuse(
+    albedo: Vec3,
+    wo: Vec3,
+    n: Vec3,
+    rng: &mut Rng,
+    sampling: Sampling,
+) -> Option<BsdfSample> {
+    let (nf, cos_o) = facing(wo, n);
+    let u = [rng.f32(), rng.f32()];
+    match sampling {
+        Sampling::Importance => {
+            let l = cosine_hemisphere(u);
+            if l.z <= 0.0 {
+                return None;
+            }
+            Some(BsdfSample {
+                wi: to_world(l, nf),
+                weight: albedo,
+                pdf: l.z * INV_PI,
+                rev_pdf: cos_o * INV_PI,
+                delta: false,
+            })
+        }
+        Sampling::Uniform => {
+            let l = uniform_hemisphere(u);
+            Some(BsdfSample {
+                wi: to_world(l, nf),
+                weight: albedo * (2.0 * l.z),
+                pdf: UNIFORM_HEMISPHERE_PDF,
+                rev_pdf: UNIFORM_HEMISPHERE_PDF,
+                delta: false,
+            })
+        }
+    }
+}
+
+/// A glossy direction drawn from the Gaussian lobe around the mirror direction.
+#[inline(always)]
+fn sample_lobe(
+    albedo: Vec3,
+    lobe: &GaussianLobe,
+    wo: Vec3,
+    n: Vec3,
+    rng: &mut Rng,
+) -> Option<BsdfSample> {
+    let (nf, cos_o) = facing(wo, n);
+    let r = reflect(wo, nf);
+    let wi = to_world(lobe.sample(rng)?, r);
+    let cos_i = wi.dot(nf);
+    if cos_i <= 0.0 || cos_o <= 0.0 {
+        return None;
+    }
+    // The lobe is symmetric: wo is at the same angle from the mirror direction of wi, so
+    // the reverse density is the forward one.
+    let pdf = lobe.density(angle_between(wi, r));
+    Some(BsdfSample {
+        wi,
+        weight: albedo * (cos_i / cos_i.max(cos_o)),
+        pdf,
+        rev_pdf: pdf,
+        delta: false,
+    })
+}
+
+/// Reflection or refraction at a smooth dielectric, chosen by the Fresnel reflectance.
+/// Radiance crossing into the denser medium is scaled by `(η_i/η_t)²`; importance is not.
+#[inline(always)]
+fn sample_glass(
+    ior: f32,
+    tint: Vec3,
+    wo: Vec3,
+    n: Vec3,
+    rng: &mut Rng,
+    transport: Transport,
+) -> BsdfSample {
+    let cos_n = wo.dot(n);
+    let entering = cos_n > 0.0;
+    let (eta_i, eta_t, nf) = if entering {
+        (1.0, ior, n)
+    } else {
+        (ior, 1.0, -n)
+    };
+    let c = cos_n.abs();
+    let eta = eta_i / eta_t;
+    let sin2_t = eta * eta * (1.0 - c * c).max(0.0);
+    let u = rng.f32();
+    if sin2_t >= 1.0 {
+        return BsdfSample::delta(reflect(wo, nf), tint); // total internal reflection
+    }
+    let cos_t = (1.0 - sin2_t).sqrt();
+    if u < fresnel(c, cos_t, eta_i, eta_t) {
+        return BsdfSample::delta(reflect(wo, nf), tint);
+    }
+    let wi = (-wo * eta + nf * (eta * c - cos_t)).normalize();
+    let scale = match transport {
+        Transport::Radiance => eta * eta,
+        Transport::Importance => 1.0,
+    };
+    BsdfSample::delta(wi, tint * scale)
 }

@@ -6,7 +6,7 @@
 //! sample order, the image depends only on (scene, settings, seed, number of samples): not
 //! on the thread count, the pass size, or the backend.
 
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
@@ -16,7 +16,7 @@ use crate::integrator::mis::MisMode;
 use crate::integrator::pt::{self, PtConfig};
 use crate::integrator::{Method, RayCounts, Tile, TileSamples};
 use crate::scene::Scene;
-use crate::tracer::Backend;
+use crate::tracer::{Backend, Tracer};
 
 /// Side of a tile in pixels.
 pub const TILE: u32 = 16;
@@ -334,90 +334,44 @@ pub fn render_observed(
     observe: &mut dyn FnMut(&Checkpoint),
 ) -> anyhow::Result<Output> {
     let (w, h) = (scene.camera().width, scene.camera().height);
-    let tiles = tiles(w, h);
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(job.threads)
         .build()?;
-    let geometry = scene.geometry();
-    let tracer = job.backend.tracer(geometry);
-    let per_pass = (PATHS_PER_TILE / (TILE * TILE)).max(1);
+    let tracer = job.backend.tracer(scene.geometry());
+    let pixels = w as u64 * h as u64;
+    let pass = Pass {
+        scene,
+        job,
+        tracer: tracer.as_ref(),
+        bdpt: job.bdpt_config(),
+        tiles: tiles(w, h),
+        stop,
+        progress,
+        total: match job.budget {
+            Budget::Spp(n) => n as u64 * pixels,
+            Budget::Seconds(_) => 0,
+        },
+        done: AtomicU64::new(0),
+    };
     let mut film = Film::new(w, h);
     if let Some(len) = job.strategies {
         film = film.with_strategies(len.min(job.pt.max_depth));
     }
-    let bcfg = job.bdpt_config();
     let mut rays = RayCounts::default();
-    let pixels = w as u64 * h as u64;
-    let total = match job.budget {
-        Budget::Spp(n) => n as u64 * pixels,
-        Budget::Seconds(_) => 0,
-    };
-    let done = std::sync::atomic::AtomicU64::new(0);
     let start = Instant::now();
     // Time spent in `observe`, taken off the clock.
     let mut paused = 0.0f64;
     let render_time = |paused: f64| start.elapsed().as_secs_f64() - paused;
     let cpu0 = process_cpu_seconds();
-    let mut spp = 0u32;
-    let mut interrupted = false;
+    let (mut spp, mut interrupted) = (0u32, false);
     // Result buffers, one per tile in flight, reused from tile to tile and pass to pass.
     let mut spare: Vec<TileSamples> = Vec::new();
     loop {
-        let n = match job.budget {
-            Budget::Spp(target) => per_pass.min(target - spp),
-            Budget::Seconds(limit) => {
-                let elapsed = render_time(paused);
-                if spp > 0 && elapsed >= limit {
-                    break;
-                }
-                // Start with one sample per pixel, then size passes to at most a quarter of
-                // the time left (so the budget is kept to within a small fraction) and of
-                // the time so far (so passes, and checkpoints, grow geometrically).
-                let n = if spp == 0 {
-                    1
-                } else {
-                    let per_spp = elapsed / spp as f64;
-                    let left = (limit - elapsed) / per_spp / 4.0;
-                    let grow = elapsed / per_spp / 4.0;
-                    (left.min(grow) as u32).clamp(1, per_pass)
-                };
-                n.min(crate::scene::limits::MAX_SPP - spp)
-            }
-        };
+        let n = pass_size(job.budget, spp, render_time(paused));
         if n == 0 {
             break;
         }
-        let merge = InOrder::new(
-            tiles.len(),
-            &mut film,
-            std::mem::take(&mut spare),
-            job.threads,
-        );
-        let next_tile = AtomicUsize::new(0);
-        pool.broadcast(|_| {
-            // Tiles in order, to whichever worker is free: they complete nearly in order,
-            // so few wait for an earlier one before they can be added.
-            loop {
-                let i = next_tile.fetch_add(1, Ordering::Relaxed);
-                let Some(&t) = tiles.get(i) else { break };
-                let mut out = merge.buffer();
-                let tr = tracer.as_ref();
-                let r = match job.method {
-                    Method::Pt => {
-                        pt::render_tile(scene, tr, &job.pt, t, spp, n, job.seed, stop, &mut out)
-                    }
-                    Method::Lt | Method::Bdpt => {
-                        bdpt::render_tile(scene, tr, &bcfg, t, spp, n, job.seed, stop, &mut out)
-                    }
-                };
-                if r.is_some() {
-                    let d = done.fetch_add((t.w * t.h * n) as u64, Ordering::Relaxed);
-                    progress(d + (t.w * t.h * n) as u64, total);
-                }
-                merge.finish(i, out, r.is_some());
-            }
-        });
-        let merged = merge.into_parts();
+        let merged = pool.install(|| pass.run(spp, n, &mut film, std::mem::take(&mut spare)));
         merged.settle(&mut film);
         rays.add(&merged.rays);
         spare = merged.spare;
@@ -452,6 +406,84 @@ pub fn render_observed(
         interrupted,
         spp,
     })
+}
+
+/// Samples per pixel of the next pass, after `spp` in `elapsed` seconds (0: done).
+fn pass_size(budget: Budget, spp: u32, elapsed: f64) -> u32 {
+    let per_pass = (PATHS_PER_TILE / (TILE * TILE)).max(1);
+    match budget {
+        Budget::Spp(target) => per_pass.min(target - spp),
+        Budget::Seconds(limit) => {
+            if spp > 0 && elapsed >= limit {
+                return 0;
+            }
+            // Start with one sample per pixel, then size passes to at most a quarter of the
+            // time left (so the budget is kept to within a small fraction) and of the time so
+            // far (so passes, and checkpoints, grow geometrically).
+            let n = if spp == 0 {
+                1
+            } else {
+                let per_spp = elapsed / spp as f64;
+                let left = (limit - elapsed) / per_spp / 4.0;
+                let grow = elapsed / per_spp / 4.0;
+                (left.min(grow) as u32).clamp(1, per_pass)
+            };
+            n.min(crate::scene::limits::MAX_SPP - spp)
+        }
+    }
+}
+
+/// What every pass of a render shares.
+struct Pass<'a> {
+    scene: &'a Scene,
+    job: &'a Job,
+    tracer: &'a dyn Tracer,
+    bdpt: BdptConfig,
+    tiles: Vec<Tile>,
+    stop: &'a AtomicBool,
+    progress: &'a (dyn Fn(u64, u64) + Sync),
+    /// Samples the render will take (0 for a time budget), and has taken.
+    total: u64,
+    done: AtomicU64,
+}
+
+impl Pass<'_> {
+    /// Samples `first .. first + n` of every pixel, on the current pool's workers, each
+    /// tile added to `film` in tile order as it completes.
+    fn run(&self, first: u32, n: u32, film: &mut Film, spare: Vec<TileSamples>) -> Merged {
+        let merge = InOrder::new(self.tiles.len(), film, spare, self.job.threads);
+        let next_tile = AtomicUsize::new(0);
+        rayon::broadcast(|_| {
+            // Tiles in order, to whichever worker is free: they complete nearly in order,
+            // so few wait for an earlier one before they can be added.
+            loop {
+                let i = next_tile.fetch_add(1, Ordering::Relaxed);
+                let Some(&t) = self.tiles.get(i) else { break };
+                let mut out = merge.buffer();
+                let complete = self.tile(t, first, n, &mut out);
+                if complete {
+                    let samples = (t.w * t.h * n) as u64;
+                    let d = self.done.fetch_add(samples, Ordering::Relaxed);
+                    (self.progress)(d + samples, self.total);
+                }
+                merge.finish(i, out, complete);
+            }
+        });
+        merge.into_parts()
+    }
+
+    /// Renders samples `first .. first + n` of tile `t` into `out`; false if stopped.
+    fn tile(&self, t: Tile, first: u32, n: u32, out: &mut TileSamples) -> bool {
+        let (scene, job, tr) = (self.scene, self.job, self.tracer);
+        let (seed, stop) = (job.seed, self.stop);
+        match job.method {
+            Method::Pt => pt::render_tile(scene, tr, &job.pt, t, first, n, seed, stop, out),
+            Method::Lt | Method::Bdpt => {
+                bdpt::render_tile(scene, tr, &self.bdpt, t, first, n, seed, stop, out)
+            }
+        }
+        .is_some()
+    }
 }
 
 #[cfg(test)]

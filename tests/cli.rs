@@ -349,7 +349,7 @@ fn render_writes_png_exr_and_stats() {
 }
 
 #[test]
-fn bad_scenes_and_arguments_exit_2_naming_the_place_and_write_nothing() {
+fn bad_scenes_exit_2_naming_the_file_line_and_field_and_write_nothing() {
     let d = scratch("bad");
     let cases: Vec<(&str, String, Vec<&str>)> = vec![
         (
@@ -452,7 +452,11 @@ fn bad_scenes_and_arguments_exit_2_naming_the_place_and_write_nothing() {
         }
         assert!(!png.exists(), "{what}: an output file was written");
     }
-    // Bad arguments and unwritable outputs.
+}
+
+#[test]
+fn bad_arguments_and_unwritable_outputs_exit_2_and_write_nothing() {
+    let d = scratch("bad-args");
     let scene = d.join("good.toml");
     std::fs::write(&scene, GOOD).unwrap();
     let s = scene.to_str().unwrap();

@@ -85,7 +85,7 @@ struct Pre8 {
 }
 
 impl Pre8 {
-    // Inlined: as a call it returned its nine registers through memory, once per
+    // Inlined: as a call it would return its nine registers through memory, once per
     // packet and kernel.
     #[inline(always)]
     fn new(r: &Ray8) -> Self {

@@ -273,9 +273,9 @@ impl PendingBatch {
     }
 }
 
-/// The buffers of one tile's waves, kept by each worker thread from tile to tile: allocating
-/// them afresh cost every tile page faults and reallocation copies (about a tenth of BDPT's
-/// time), like pbrt's per-thread scratch buffers.
+/// The buffers of one tile's waves, kept by each worker thread from tile to tile (as pbrt
+/// keeps per-thread scratch buffers), so that no tile pays page faults and reallocation
+/// copies for them.
 #[derive(Default)]
 struct Scratch {
     coords: Vec<(u64, u64, u32, u32)>,
@@ -762,7 +762,7 @@ fn emit_in_lanes(
         let mut d = Draws8::default();
         let mut rngs: [Option<Rng>; LANES] = Default::default();
         for (l, &(pixel, sample, _, _)) in chunk.iter().enumerate() {
-            // Drawn from in its place: a stream built in a local and then moved was
+            // Drawn from in its place: a stream built in a local and then moved would be
             // stored a word at a time and reloaded whole (a store-forwarding stall).
             let rng = rngs[l].insert(Rng::stream(seed ^ LIGHT_STREAM, pixel, sample));
             let j = lights.choose(rng.f32());
@@ -948,8 +948,8 @@ fn light_step(
         return None;
     }
     // The MIS state is read only by BDPT's weights (light tracing weighs every splat 1).
-    // It is updated in a local and stored from there: copying it back out of the path right
-    // after its two halves were written stalled on store forwarding.
+    // It is updated in a local and stored from there: read back out of the path right after
+    // its two halves are written, it would stall on store forwarding.
     let mut mis = p.mis;
     if !cfg.light_only {
         if p.depth == 0 {

@@ -7,11 +7,7 @@
 //! against four of its slot's light vertices, lanes 4–7 the next camera vertex (or the same
 //! one's next four light vertices). Each slot's light vertices are laid out four at a time,
 //! field by field ([`LightBlock`]), so a batch loads each light field with one vector load
-//! a half and broadcasts each camera field. An earlier design gathered the fields of eight
-//! arbitrary (camera, light) pairs lane by lane: the 35 inserts a lane cost more than the
-//! arithmetic they fed. A camera vertex has 3.6 light vertices to join on average
-//! (cornell.toml), so the lanes stay three quarters full (9.2 M pairs in 1.52 M batches at
-//! 16 spp).
+//! a half and broadcasts each camera field, with no gathers.
 //!
 //! The lanes take diffuse, importance-sampled ends (walls and matte objects). A join with a
 //! glossy end, or with uniform direction sampling, goes through [`join`], in its place in
@@ -19,8 +15,8 @@
 //!
 //! [`splat8`] takes eight light vertices of a wave to the camera (strategies (s, 1)) the
 //! same way. Both hand their results on as lane vectors, which the caller appends to the
-//! wave's shadow batch with one permute a field (`RayBatch::push_lanes`): written out a lane
-//! at a time, they cost as much as the scalar code's whole arithmetic.
+//! wave's shadow batch with one permute a field (`RayBatch::push_lanes`) rather than a lane
+//! at a time.
 
 use glam::{DVec3, Vec3};
 use neumann_kernels::{Ray, Ray8};

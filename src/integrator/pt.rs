@@ -129,8 +129,8 @@ pub fn render_tile(
     })
 }
 
-/// The buffers of one tile's waves, kept by each worker thread from tile to tile (fresh
-/// ones cost page faults and reallocation copies on every tile).
+/// The buffers of one tile's waves, kept by each worker thread from tile to tile, so that no
+/// tile pays page faults and reallocation copies for them.
 #[derive(Default)]
 struct Scratch {
     paths: Vec<Path>,

@@ -94,8 +94,9 @@ pub struct Scene {
     prim_material: Vec<usize>,
 }
 
-/// A surface point, refined onto the surface as described (in f64), with the bound on its
-/// distance from the surface the kernels see.
+/// A surface point as a hit gives it (on a sphere, `o + t d` as the kernels computed it; on
+/// a plane, projected onto the plane), with the bound on its distance from the surface the
+/// kernels see.
 #[derive(Clone, Copy, Debug)]
 pub struct Surface {
     pub x: Vec3,

@@ -65,7 +65,7 @@ pub(super) struct Pre8 {
 }
 
 impl Pre8 {
-    // Inlined: as a call it returned its nine registers through memory, once per
+    // Inlined: as a call it would return its nine registers through memory, once per
     // packet and kernel.
     #[inline(always)]
     pub(super) fn new(r: &Ray8) -> Self {
