@@ -3,9 +3,12 @@
 
 mod common;
 
-use common::{Opts, block_stats, load, lt_blind, render, shipped_scenes};
+use common::{Blocks, Opts, all_pixels, load, lt_visible, region_stats, render, shipped_scenes, z};
+use std::path::Path;
+
 use neumann::integrator::Method;
 use neumann::integrator::mis::MisMode;
+use neumann::scene::Scene;
 use neumann::tracer::Backend;
 
 /// Scenes where the path tracer cannot be expected to converge at a test's sample count, by
@@ -17,9 +20,13 @@ use neumann::tracer::Backend;
 /// LT agree). There BDPT is checked against light tracing instead.
 const PT_CANNOT: &[&str] = &["caustic.toml"];
 
-fn z(a: f64, ea: f64, b: f64, eb: f64) -> f64 {
-    (a - b).abs() / (ea * ea + eb * eb).sqrt().max(1e-12)
-}
+/// Scenes where light tracing cannot be expected to converge at a test's sample count, by
+/// design: smallpt's light is a radius-600 sphere above the ceiling of which only a cap of
+/// 2e-4 of its area reaches below it, and light subpaths start uniformly on the sphere, so
+/// almost none enters the room and a pixel's estimate is rare spikes (at 4096 spp, 16×12,
+/// a third of the back wall's pixels have received nothing). The stability suite's
+/// `cap_light` case makes the same point; there PT and BDPT are compared with each other.
+const LT_CANNOT: &[&str] = &["smallpt.toml", "smallpt-planes.toml"];
 
 #[test]
 fn pt_lt_and_bdpt_converge_to_the_same_image_on_every_scene() {
@@ -37,99 +44,117 @@ fn pt_lt_and_bdpt_converge_to_the_same_image_on_every_scene() {
             ..Opts::default()
         };
         let k = 32;
-        let (pt, pt_se) = block_stats(&scene, base, k, b);
-        let (bd, bd_se) = block_stats(
-            &scene,
-            Opts {
-                method: Method::Bdpt,
-                seed: 200,
+        let stats = |scene: &Scene, regions: &[&[bool]], method, seed, spp| {
+            let o = Opts {
+                method,
+                seed,
+                spp,
                 ..base
-            },
-            k,
-            b,
-        );
-        let (lt, lt_se) = block_stats(
-            &scene,
-            Opts {
-                method: Method::Lt,
-                seed: 300,
-                spp: 128,
-                ..base
-            },
-            k,
-            b,
-        );
-        let blind = lt_blind(&scene);
+            };
+            region_stats(scene, o, k, b, regions)
+        };
+        // Light tracing is compared over the pixels it can render, and without the
+        // background's light, which its subpaths (starting on lights) cannot carry.
+        let dark = without_background(&path, w, h);
+        let (all, visible) = (all_pixels(&scene), lt_visible(&scene));
+        let (pt, bd) = match &dark {
+            None => (
+                stats(&scene, &[&all, &visible], Method::Pt, 100, 64),
+                stats(&scene, &[&all, &visible], Method::Bdpt, 200, 64),
+            ),
+            Some(dark) => {
+                let pair = |method, seed| {
+                    let mut v = stats(&scene, &[&all], method, seed, 64);
+                    v.extend(stats(dark, &[&visible], method, seed, 64));
+                    v
+                };
+                (pair(Method::Pt, 100), pair(Method::Bdpt, 200))
+            }
+        };
+        let lt = &stats(
+            dark.as_ref().unwrap_or(&scene),
+            &[&visible],
+            Method::Lt,
+            300,
+            128,
+        )[0];
         let pt_ok = !PT_CANNOT.contains(&name.as_str());
-        let (mut worst, mut lt_blocks) = ([0.0f64; 3], 0);
-        for by in 0..h / b {
-            for bx in 0..w / b {
-                let j = (by * (w / b) + bx) as usize;
-                let lt_ok = (by * b..(by + 1) * b)
-                    .all(|y| (bx * b..(bx + 1) * b).all(|x| !blind[(y * w + x) as usize]));
-                lt_blocks += lt_ok as usize;
-                for c in 0..3 {
-                    let pairs = [
-                        (
-                            pt_ok,
-                            "PT",
-                            pt[j][c],
-                            pt_se[j][c],
-                            "BDPT",
-                            bd[j][c],
-                            bd_se[j][c],
-                        ),
-                        (
-                            pt_ok && lt_ok,
-                            "PT",
-                            pt[j][c],
-                            pt_se[j][c],
-                            "LT",
-                            lt[j][c],
-                            lt_se[j][c],
-                        ),
-                        (
-                            lt_ok,
-                            "BDPT",
-                            bd[j][c],
-                            bd_se[j][c],
-                            "LT",
-                            lt[j][c],
-                            lt_se[j][c],
-                        ),
-                    ];
-                    for (q, (on, an, a, ea, bn, bv, eb)) in pairs.into_iter().enumerate() {
-                        if !on {
-                            continue;
-                        }
-                        let zz = z(a, ea, bv, eb);
-                        worst[q] = worst[q].max(zz);
-                        if zz > 4.0 || (report && zz > 3.0) {
-                            let msg = format!(
-                                "{name} block {j} ch {c}: {an} {a:.4} ± {ea:.4} vs {bn} {bv:.4} ± {eb:.4} ({zz:.1} SE)"
-                            );
-                            println!("{msg}");
-                            if zz > 4.0 {
-                                failures.push(msg);
-                            }
-                        }
-                    }
+        let lt_ok = !LT_CANNOT.contains(&name.as_str());
+        let pairs = [
+            ("PT", &pt[0], "BDPT", &bd[0], pt_ok),
+            ("PT", &pt[1], "LT", lt, pt_ok && lt_ok),
+            ("BDPT", &bd[1], "LT", lt, lt_ok),
+        ];
+        let mut line = format!("{name}:");
+        for (an, a, bn, bv, meant) in pairs {
+            if !meant {
+                let why = if pt_ok { "LT_CANNOT" } else { "PT_CANNOT" };
+                line += &format!(" {an}–{bn} not compared (see {why});");
+                continue;
+            }
+            let (worst, compared) = compare(&name, (an, a), (bn, bv), report, &mut failures);
+            if compared == 0 {
+                failures.push(format!("{name}: {an}–{bn} compared no block"));
+            }
+            line += &format!(" {an}–{bn} worst {worst:.2} SE over {compared} blocks;");
+        }
+        println!("{line}");
+    }
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+}
+
+/// The scene at `path` with its background turned off, or `None` if it has none.
+fn without_background(path: &Path, w: u32, h: u32) -> Option<Scene> {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut doc: toml::Table = text.parse().unwrap();
+    let lit = doc
+        .get("background")
+        .and_then(|b| b.as_array())
+        .is_some_and(|b| b.iter().any(|c| c.as_float().unwrap_or(0.0) != 0.0));
+    if !lit {
+        return None;
+    }
+    doc.insert("background".into(), toml::Value::Array(vec![0.0.into(); 3]));
+    let dark = toml::to_string(&doc).unwrap();
+    Some(
+        Scene::parse(&dark, &path.display().to_string())
+            .unwrap()
+            .with_size(w, h),
+    )
+}
+
+/// Compares two methods' block means wherever both have pixels, channel by channel; pushes
+/// deviations beyond 4 standard errors to `failures` (and prints those beyond 3 when
+/// `report`). Returns the worst deviation and the number of blocks compared.
+fn compare(
+    name: &str,
+    (an, a): (&str, &Blocks),
+    (bn, b): (&str, &Blocks),
+    report: bool,
+    failures: &mut Vec<String>,
+) -> (f64, usize) {
+    let (mut worst, mut compared) = (0.0f64, 0);
+    for j in 0..a.mean.len() {
+        if a.pixels[j] == 0 || b.pixels[j] == 0 {
+            continue;
+        }
+        compared += 1;
+        for c in 0..3 {
+            let (x, ex, y, ey) = (a.mean[j][c], a.se[j][c], b.mean[j][c], b.se[j][c]);
+            let zz = z(x, ex, y, ey);
+            worst = worst.max(zz);
+            if zz > 4.0 || (report && zz > 3.0) {
+                let msg = format!(
+                    "{name} block {j} ch {c}: {an} {x:.4} ± {ex:.4} vs {bn} {y:.4} ± {ey:.4} ({zz:.1} SE)"
+                );
+                println!("{msg}");
+                if zz > 4.0 {
+                    failures.push(msg);
                 }
             }
         }
-        println!(
-            "{name}: worst PT–BDPT {:.2}, PT–LT {:.2}, BDPT–LT {:.2} standard errors ({lt_blocks} of 12 blocks LT-visible{})",
-            worst[0],
-            worst[1],
-            worst[2],
-            if pt_ok {
-                ""
-            } else {
-                "; PT not compared, see PT_CANNOT"
-            }
-        );
     }
-    assert!(failures.is_empty(), "{}", failures.join("\n"));
+    (worst, compared)
 }
 
 #[test]

@@ -10,7 +10,7 @@ mod common;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use common::{Opts, block_stats, lt_blind, render};
+use common::{Blocks, Opts, all_pixels, lt_visible, region_stats, render, z};
 use neumann::integrator::Method;
 use neumann::scene::Scene;
 use neumann::tracer::Backend;
@@ -200,117 +200,30 @@ fn hard_scenes_render_stably_and_agree_with_their_references() {
             max_depth: Some(depth),
             ..Opts::default()
         };
-        // Scalar and packet agree bit for bit, for every method.
-        for method in [Method::Pt, Method::Lt, Method::Bdpt] {
-            let o = Opts {
-                method,
-                spp: 2,
-                ..base
-            };
-            let p = render(&scene, o);
-            let s = render(
-                &scene,
-                Opts {
-                    backend: Backend::Scalar,
-                    ..o
-                },
-            );
-            assert_eq!(
-                p.rgb(),
-                s.rgb(),
-                "{}: {method:?} scalar and packet differ",
-                case.file
-            );
-        }
-        let (ref_mean, ref_se) = match &case.reference {
-            Reference::Analytic(v) => {
-                let n = ((W / B) * (H / B)) as usize;
-                (vec![[*v; 3]; n], vec![[0.0; 3]; n])
-            }
-            Reference::Bdpt => block_stats(
-                &scene,
-                Opts {
-                    method: Method::Bdpt,
-                    spp: 128,
-                    seed: 900,
-                    ..base
-                },
-                K,
-                B,
-            ),
-            Reference::Scene(other) => {
-                let other = load(other);
-                block_stats(
-                    &other,
-                    Opts {
-                        method: Method::Bdpt,
-                        spp: 128,
-                        seed: 900,
-                        ..base
-                    },
-                    K,
-                    B,
-                )
-            }
-        };
-        let blind = lt_blind(&scene);
-        let tiny = if case.pt_skips_tiny_light_image {
-            tiny_light_pixels(&scene)
-        } else {
-            vec![false; (W * H) as usize]
-        };
+        backends_agree(case, &scene, base);
+        let regions = regions(case, &scene);
+        let regions: Vec<&[bool]> = regions.iter().map(Vec::as_slice).collect();
+        let reference = reference_stats(case, &scene, base, &regions);
         let mut line = format!("{:<24}", case.file);
         for method in [Method::Pt, Method::Lt, Method::Bdpt] {
-            // block_stats asserts no invalid sample and no NaN/inf pixel in every render.
+            let r = region_of(method);
+            // region_stats asserts no invalid sample and no NaN/inf pixel in every render.
             let spp = if method == Method::Lt { 64 } else { 32 };
-            let (mean, se) = block_stats(
-                &scene,
-                Opts {
-                    method,
-                    spp,
-                    seed: 100 + method as u64 * 50,
-                    ..base
-                },
-                K,
-                B,
-            );
+            let o = Opts {
+                method,
+                spp,
+                seed: 100 + method as u64 * 50,
+                ..base
+            };
+            let stats = &region_stats(&scene, o, K, B, &[regions[r]])[0];
             if let Some((_, why)) = case.cannot.iter().find(|(m, _)| *m == method) {
-                line += &format!("  {method:?}: not compared ({})", &why[..why.len().min(40)]);
+                let short: String = why.chars().take(40).collect();
+                line += &format!("  {method:?}: not compared ({short})");
                 continue;
             }
-            let mut worst = 0.0f64;
-            let mut compared = 0;
-            for by in 0..H / B {
-                for bx in 0..W / B {
-                    let j = (by * (W / B) + bx) as usize;
-                    let lt_ok = (by * B..(by + 1) * B)
-                        .all(|y| (bx * B..(bx + 1) * B).all(|x| !blind[(y * W + x) as usize]));
-                    if method == Method::Lt && !lt_ok {
-                        continue;
-                    }
-                    let sees_tiny = (by * B..(by + 1) * B)
-                        .any(|y| (bx * B..(bx + 1) * B).any(|x| tiny[(y * W + x) as usize]));
-                    if method == Method::Pt && sees_tiny {
-                        continue;
-                    }
-                    compared += 1;
-                    for c in 0..3 {
-                        let (a, ea, b, eb) = (mean[j][c], se[j][c], ref_mean[j][c], ref_se[j][c]);
-                        let tol = 4.0 * (ea * ea + eb * eb).sqrt() + 1e-9 * b.abs();
-                        let z = (a - b).abs() / (ea * ea + eb * eb).sqrt().max(1e-12);
-                        worst = worst.max(if (a - b).abs() <= 1e-9 * b.abs() {
-                            0.0
-                        } else {
-                            z
-                        });
-                        if (a - b).abs() > tol {
-                            failures.push(format!(
-                                "{} {method:?} block {j} ch {c}: {a:.5} ± {ea:.5} vs reference {b:.5} ± {eb:.5}",
-                                case.file
-                            ));
-                        }
-                    }
-                }
+            let (worst, compared) = compare(case, method, stats, &reference[r], &mut failures);
+            if compared == 0 {
+                failures.push(format!("{} {method:?}: no block compared", case.file));
             }
             line += &format!("  {method:?}: worst {worst:.2} SE over {compared} blocks");
         }
@@ -318,6 +231,111 @@ fn hard_scenes_render_stably_and_agree_with_their_references() {
     }
     println!("stability suite: {:.1} s", t0.elapsed().as_secs_f64());
     assert!(failures.is_empty(), "{}", failures.join("\n"));
+}
+
+/// The pixels each method is compared over: BDPT everywhere, LT where it can render
+/// ([`lt_visible`]), PT everywhere but where a sub-pixel light is seen (where the case says
+/// so).
+fn regions(case: &Case, scene: &Scene) -> [Vec<bool>; 3] {
+    let pt = if case.pt_skips_tiny_light_image {
+        tiny_light_pixels(scene).into_iter().map(|t| !t).collect()
+    } else {
+        all_pixels(scene)
+    };
+    [all_pixels(scene), lt_visible(scene), pt]
+}
+
+/// Which of [`regions`] a method is compared over.
+fn region_of(method: Method) -> usize {
+    match method {
+        Method::Bdpt => 0,
+        Method::Lt => 1,
+        Method::Pt => 2,
+    }
+}
+
+/// Scalar and packet render `case` bit for bit the same, by every method.
+fn backends_agree(case: &Case, scene: &Scene, base: Opts) {
+    for method in [Method::Pt, Method::Lt, Method::Bdpt] {
+        let o = Opts {
+            method,
+            spp: 2,
+            ..base
+        };
+        let p = render(scene, o);
+        let s = render(
+            scene,
+            Opts {
+                backend: Backend::Scalar,
+                ..o
+            },
+        );
+        assert_eq!(
+            p.rgb(),
+            s.rgb(),
+            "{}: {method:?} scalar and packet differ",
+            case.file
+        );
+    }
+}
+
+/// What `case` is compared with, per block of each region.
+fn reference_stats(case: &Case, scene: &Scene, base: Opts, regions: &[&[bool]]) -> Vec<Blocks> {
+    let bdpt = Opts {
+        method: Method::Bdpt,
+        spp: 128,
+        seed: 900,
+        ..base
+    };
+    match &case.reference {
+        Reference::Analytic(v) => {
+            // Any render gives each region's pixel counts; the values are the analytic one.
+            let mut blocks = region_stats(scene, Opts { spp: 1, ..bdpt }, 2, B, regions);
+            for b in &mut blocks {
+                b.mean.fill([*v; 3]);
+                b.se.fill([0.0; 3]);
+            }
+            blocks
+        }
+        Reference::Bdpt => region_stats(scene, bdpt, K, B, regions),
+        Reference::Scene(other) => region_stats(&load(other), bdpt, K, B, regions),
+    }
+}
+
+/// Compares `method`'s blocks with the reference's wherever the region has pixels. Returns
+/// the worst deviation in standard errors and the number of blocks compared; deviations
+/// beyond 4 are pushed to `failures`.
+fn compare(
+    case: &Case,
+    method: Method,
+    stats: &Blocks,
+    reference: &Blocks,
+    failures: &mut Vec<String>,
+) -> (f64, usize) {
+    let (mut worst, mut compared) = (0.0f64, 0);
+    for j in 0..stats.mean.len() {
+        if stats.pixels[j] == 0 {
+            continue;
+        }
+        compared += 1;
+        for c in 0..3 {
+            let (a, ea) = (stats.mean[j][c], stats.se[j][c]);
+            let (b, eb) = (reference.mean[j][c], reference.se[j][c]);
+            let tol = 4.0 * (ea * ea + eb * eb).sqrt() + 1e-9 * b.abs();
+            worst = worst.max(if (a - b).abs() <= 1e-9 * b.abs() {
+                0.0
+            } else {
+                z(a, ea, b, eb)
+            });
+            if (a - b).abs() > tol {
+                failures.push(format!(
+                    "{} {method:?} block {j} ch {c}: {a:.5} ± {ea:.5} vs reference {b:.5} ± {eb:.5}",
+                    case.file
+                ));
+            }
+        }
+    }
+    (worst, compared)
 }
 
 /// 10^5 samples of a constant-radiance pixel accumulate to that value: one pixel of the

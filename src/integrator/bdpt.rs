@@ -375,12 +375,17 @@ fn see(scene: &Scene, x: Vec3, n: Vec3, err: f32) -> Option<CameraHit> {
     let d = d2.sqrt();
     let inv_d = 1.0 / d;
     let to_eye = (-v * inv_d).as_vec3();
-    // The ray runs from x toward the eye and stops at the near plane, where camera rays
-    // start (`near / cos` from the eye): geometry between the near plane and the eye is
-    // invisible to the camera.
+    // The ray runs from x, pushed off its surface toward the eye, aimed at the eye from
+    // there (aimed from x, it would pass the eye by up to the offset, and cross a surface
+    // through the eye before reaching it), and stops at the near plane, where camera rays
+    // start: geometry between the near plane and the eye is invisible to the camera. It
+    // ends the origin's offset bound short of that.
     let side = if to_eye.dot(n) >= 0.0 { err } else { -err };
     let o = x + n * side;
-    let tmax = (d - cam.near * d / depth) as f32 - err;
+    let to_o = cam.eye - o.as_dvec3();
+    let dist_o = to_o.length();
+    let depth_o = -to_o.dot(cam.forward);
+    let tmax = (dist_o - cam.near * dist_o / depth_o) as f32 - err;
     if !positive(tmax) {
         return None;
     }
@@ -388,7 +393,7 @@ fn see(scene: &Scene, x: Vec3, n: Vec3, err: f32) -> Option<CameraHit> {
     let pixel = (py as u32).min(h - 1) * w + (px as u32).min(w - 1);
     Some(CameraHit {
         pixel,
-        ray: Ray::new(o, to_eye, 0.0, tmax),
+        ray: Ray::new(o, (to_o / dist_o).as_vec3(), 0.0, tmax),
         dist2: d2 as f32,
         cos_cam: (depth * inv_d) as f32,
         to_eye,

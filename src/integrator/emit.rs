@@ -15,7 +15,7 @@ use glam::{DVec3, Vec3};
 use neumann_kernels::Ray8;
 use wide::{f32x8, f64x4};
 
-use super::join::{Eye, HALF, Splat8, dot8, max_element8, mis4, see8, widen};
+use super::join::{Eye, HALF, Splat8, aim8, dot8, max_element8, mis4, see8, widen};
 use super::mis::MisMode;
 use crate::offset::{OFFSET_EPS, PointErr};
 use crate::scene::Scene;
@@ -197,8 +197,7 @@ pub(super) fn emit8(
         let s = dot8(w, ns).simd_ge(zero).select(err, -err);
         std::array::from_fn::<_, 3, _>(|k| y0[k] + ns[k] * s)
     };
-    let o = offset(seen.to_eye);
-    let tmax = seen.tmax - err;
+    let seen_ray = aim8(cam, offset(seen.to_eye), err);
     let cos_y = dot8(seen.to_eye, ns).abs();
     let area = f32x8::splat(cam.area);
     let cos_cam = seen.cos_cam;
@@ -230,7 +229,7 @@ pub(super) fn emit8(
     ];
     let k = cos_y / (seen.dist2 * area * (cos_cam * cos_cam * cos_cam) * area_pdf) * w8;
     let value = emission.map(|e| e * k);
-    let shows = tmax.simd_gt(zero) & max_element8(value).simd_gt(zero);
+    let shows = seen_ray.tmax.simd_gt(zero) & max_element8(value).simd_gt(zero);
     // The first ray: spawn(y0, ns, err, dir).
     let start = offset(dir);
     let ratio = cos_y0 / emission_pdf_w;
@@ -245,7 +244,7 @@ pub(super) fn emit8(
         rr_scale: one / max_element8(beta),
         splat: Splat8 {
             bits: valid & seen.bits & shows.to_bitmask(),
-            rays: Ray8::unmasked(o, seen.to_eye, zero, tmax),
+            rays: seen_ray,
             value,
             weight: w8,
             pixel: seen.pixel,

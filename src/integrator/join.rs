@@ -331,7 +331,7 @@ pub(super) fn splat8(
     let to_eye = seen.to_eye;
     let err = cat(&ya.err, &yb.err);
     let o = offset(yx, yn, dot8(to_eye, yn).simd_ge(zero).select(err, -err));
-    let tmax = seen.tmax - err;
+    let rays = aim8(cam, o, err);
     let (dist2, cos_cam) = (seen.dist2, seen.cos_cam);
     // Diffuse `eval_pdfs` toward the eye (cos_o > 0 and f != 0 hold in lanes).
     let cos_i = dot8(to_eye, ynf);
@@ -361,14 +361,35 @@ pub(super) fn splat8(
     let s = cos_y / (dist2 * area * cos3) * w8;
     let (ybeta, yf) = (cat3(&ya.beta, &yb.beta), cat3(&ya.f, &yb.f));
     let value: [f32x8; 3] = std::array::from_fn(|c| ybeta[c] * yf[c] * s);
-    let ok = !cos_i.simd_le(zero) & tmax.simd_gt(zero) & max_element8(value).simd_gt(zero);
+    let ok = !cos_i.simd_le(zero) & rays.tmax.simd_gt(zero) & max_element8(value).simd_gt(zero);
     Splat8 {
         bits: ok.to_bitmask() & seen.bits,
-        rays: Ray8::unmasked(o, to_eye, zero, tmax),
+        rays,
         value,
         weight: w8,
         pixel: seen.pixel,
     }
+}
+
+/// The rays from eight points `o` (already pushed off their surfaces) aimed at the eye and
+/// ending at the near plane, less `err`: `bdpt::see`'s shadow ray, in `f64x4` halves.
+#[inline(always)]
+pub(super) fn aim8(cam: &Eye, o: [f32x8; 3], err: f32x8) -> Ray8 {
+    let oa = o.map(|v| v.to_array());
+    let dot = |a: &[f64x4; 3], b: &[f64x4; 3]| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+    let fw = [cam.forward.x, cam.forward.y, cam.forward.z].map(f64x4::splat);
+    let (mut dir, mut reach) = ([[f64x4::ZERO; 3]; 2], [f64x4::ZERO; 2]);
+    for k in 0..2 {
+        let hl = k * HALF;
+        let eye = [cam.eye.x, cam.eye.y, cam.eye.z];
+        let to_o: [f64x4; 3] = std::array::from_fn(|c| f64x4::splat(eye[c]) - widen(&oa[c], hl));
+        let dist = dot(&to_o, &to_o).sqrt();
+        let depth = -dot(&to_o, &fw);
+        dir[k] = to_o.map(|v| v / dist);
+        reach[k] = dist - f64x4::splat(cam.near) * dist / depth;
+    }
+    let d = std::array::from_fn(|c| narrow(dir[0][c], dir[1][c]));
+    Ray8::unmasked(o, d, f32x8::ZERO, narrow(reach[0], reach[1]) - err)
 }
 
 /// Eight points as the camera sees them ([`see8`]).
@@ -377,9 +398,6 @@ pub(super) struct Seen8 {
     pub bits: u32,
     /// Unit direction toward the eye.
     pub to_eye: [f32x8; 3],
-    /// The shadow ray's extent toward the near plane, before the point's offset bound is
-    /// taken off.
-    pub tmax: f32x8,
     /// Squared distance from the eye, cosine at the camera, the pixel.
     pub dist2: f32x8,
     pub cos_cam: f32x8,
@@ -400,8 +418,7 @@ pub(super) fn see8(cam: &Eye, x: [f32x8; 3]) -> Seen8 {
     let xa = x.map(|v| v.to_array());
     let mut seen = 0u32;
     let mut to_eye64 = [[z64; 3]; 2];
-    let (mut d2s, mut cos64, mut tmax64, mut pxs, mut pys) =
-        ([z64; 2], [z64; 2], [z64; 2], [z64; 2], [z64; 2]);
+    let (mut d2s, mut cos64, mut pxs, mut pys) = ([z64; 2], [z64; 2], [z64; 2], [z64; 2]);
     for k in 0..2 {
         let hl = k * HALF;
         let v = [
@@ -425,7 +442,6 @@ pub(super) fn see8(cam: &Eye, x: [f32x8; 3]) -> Seen8 {
         // -v exactly (a zero keeps its sign flipped), then scaled.
         let neg = f64x4::splat(-1.0);
         to_eye64[k] = [v[0] * neg * inv_d, v[1] * neg * inv_d, v[2] * neg * inv_d];
-        tmax64[k] = d - near * d / depth;
         d2s[k] = d2;
         cos64[k] = depth * inv_d;
         pxs[k] = px;
@@ -443,7 +459,6 @@ pub(super) fn see8(cam: &Eye, x: [f32x8; 3]) -> Seen8 {
             narrow(to_eye64[0][1], to_eye64[1][1]),
             narrow(to_eye64[0][2], to_eye64[1][2]),
         ],
-        tmax: narrow(tmax64[0], tmax64[1]),
         dist2: narrow(d2s[0], d2s[1]),
         cos_cam: narrow(cos64[0], cos64[1]),
         pixel: std::array::from_fn(|l| {

@@ -180,13 +180,41 @@ pub fn lt_blind(scene: &Scene) -> Vec<bool> {
     blind
 }
 
-/// Block means over `k` independent renders (seeds `base..base+k`) and their standard
-/// errors (spread across renders / √k).
-pub fn block_stats(scene: &Scene, o: Opts, k: u64, b: u32) -> (Vec<[f64; 3]>, Vec<[f64; 3]>) {
+/// Per-block statistics of `k` independent renders over one region of the image: each
+/// block's mean over the region's pixels in it, the standard error of that mean (spread
+/// across renders / √k), and how many of its pixels the region holds (a block with none is
+/// not to be compared).
+#[derive(Clone, Debug)]
+pub struct Blocks {
+    pub mean: Vec<[f64; 3]>,
+    pub se: Vec<[f64; 3]>,
+    pub pixels: Vec<u32>,
+}
+
+/// [`Blocks`] of `b × b` pixels over each region of `regions` (a flag per pixel), from the
+/// same `k` renders (seeds `o.seed .. o.seed + k`). Every render is checked for invalid
+/// samples and NaN/inf pixels.
+pub fn region_stats(scene: &Scene, o: Opts, k: u64, b: u32, regions: &[&[bool]]) -> Vec<Blocks> {
     let (w, h) = (scene.camera().width, scene.camera().height);
     let nb = ((w / b) * (h / b)) as usize;
-    let mut sum = vec![[0.0f64; 3]; nb];
-    let mut sum2 = vec![[0.0f64; 3]; nb];
+    let block = |x: u32, y: u32| ((y / b) * (w / b) + x / b) as usize;
+    let inside = |x: u32, y: u32| x < w / b * b && y < h / b * b;
+    let pixels: Vec<Vec<u32>> = regions
+        .iter()
+        .map(|r| {
+            let mut n = vec![0u32; nb];
+            for y in 0..h {
+                for x in 0..w {
+                    if inside(x, y) && r[(y * w + x) as usize] {
+                        n[block(x, y)] += 1;
+                    }
+                }
+            }
+            n
+        })
+        .collect();
+    let mut sum = vec![vec![[0.0f64; 3]; nb]; regions.len()];
+    let mut sum2 = sum.clone();
     for seed in 0..k {
         let f: Film = render(
             scene,
@@ -198,37 +226,59 @@ pub fn block_stats(scene: &Scene, o: Opts, k: u64, b: u32) -> (Vec<[f64; 3]>, Ve
         assert_eq!(f.invalid, 0, "invalid samples");
         let rgb = f.rgb();
         assert!(rgb.iter().all(|v| v.is_finite()), "NaN/inf pixel");
-        for by in 0..h / b {
-            for bx in 0..w / b {
-                let mut m = [0.0f64; 3];
-                for y in by * b..(by + 1) * b {
-                    for x in bx * b..(bx + 1) * b {
-                        let i = ((y * w + x) * 3) as usize;
+        for (q, region) in regions.iter().enumerate() {
+            let mut m = vec![[0.0f64; 3]; nb];
+            for y in 0..h {
+                for x in 0..w {
+                    let (i, j) = ((y * w + x) as usize, block(x, y));
+                    if inside(x, y) && region[i] {
                         for c in 0..3 {
-                            m[c] += rgb[i + c] as f64 / (b * b) as f64;
+                            m[j][c] += rgb[i * 3 + c] as f64 / pixels[q][j] as f64;
                         }
                     }
                 }
-                let j = (by * (w / b) + bx) as usize;
+            }
+            for (j, m) in m.iter().enumerate() {
                 for c in 0..3 {
-                    sum[j][c] += m[c];
-                    sum2[j][c] += m[c] * m[c];
+                    sum[q][j][c] += m[c];
+                    sum2[q][j][c] += m[c] * m[c];
                 }
             }
         }
     }
     let kf = k as f64;
-    let mean: Vec<[f64; 3]> = sum.iter().map(|s| s.map(|v| v / kf)).collect();
-    let se = sum2
-        .iter()
-        .zip(&mean)
-        .map(|(s2, m)| {
-            let mut e = [0.0; 3];
-            for c in 0..3 {
-                e[c] = ((s2[c] / kf - m[c] * m[c]).max(0.0) * kf / (kf - 1.0) / kf).sqrt();
+    (0..regions.len())
+        .map(|q| {
+            let mean: Vec<[f64; 3]> = sum[q].iter().map(|s| s.map(|v| v / kf)).collect();
+            let se = sum2[q]
+                .iter()
+                .zip(&mean)
+                .map(|(s2, m)| {
+                    std::array::from_fn(|c| {
+                        ((s2[c] / kf - m[c] * m[c]).max(0.0) * kf / (kf - 1.0) / kf).sqrt()
+                    })
+                })
+                .collect();
+            Blocks {
+                mean,
+                se,
+                pixels: pixels[q].clone(),
             }
-            e
         })
-        .collect();
-    (mean, se)
+        .collect()
+}
+
+/// Every pixel of `scene`'s image, as a region.
+pub fn all_pixels(scene: &Scene) -> Vec<bool> {
+    vec![true; (scene.camera().width * scene.camera().height) as usize]
+}
+
+/// The pixels light tracing can render ([`lt_blind`]'s complement), as a region.
+pub fn lt_visible(scene: &Scene) -> Vec<bool> {
+    lt_blind(scene).into_iter().map(|b| !b).collect()
+}
+
+/// How far apart two estimates are, in standard errors of their difference.
+pub fn z(a: f64, ea: f64, b: f64, eb: f64) -> f64 {
+    (a - b).abs() / (ea * ea + eb * eb).sqrt().max(1e-12)
 }
