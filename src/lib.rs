@@ -12,6 +12,7 @@ pub mod cli;
 pub mod film;
 pub mod image_io;
 pub mod integrator;
+pub mod lanes;
 pub mod light;
 pub mod material;
 pub mod metrics;
