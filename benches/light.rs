@@ -25,7 +25,7 @@ fn light_sampling(c: &mut Criterion) {
                 rng.f32() * 1.6,
                 rng.f32() * 2.0 - 1.0,
             );
-            (lights.choose(rng.f32()), x, [rng.f32(), rng.f32()])
+            (lights.choose_one(rng.f32()), x, [rng.f32(), rng.f32()])
         })
         .collect();
     let mut g = c.benchmark_group("light/sample");

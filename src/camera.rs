@@ -3,6 +3,9 @@
 use crate::num::positive64;
 use glam::{DVec3, Vec3};
 
+use crate::lanes::{D, F, I, Int, Lanes, M, Real, V, V3, VD, narrow3, widen3};
+use crate::spawn::{Rays, offset};
+
 /// A pinhole camera. Primary rays start on the near plane (`near` along the view direction,
 /// perpendicular to it), which is how smallpt starts its rays 140 units in front of the eye.
 #[derive(Clone, Debug, PartialEq)]
@@ -154,6 +157,94 @@ impl Camera {
     pub fn image_plane_area(&self) -> f64 {
         let aspect = self.width as f64 / self.height as f64;
         4.0 * self.tan_half * self.tan_half * aspect
+    }
+}
+
+/// Points as the camera sees them ([`Camera::see`]).
+#[derive(Clone, Copy, Debug)]
+pub struct Seen<L: Lanes> {
+    /// Lanes whose point projects into the image, beyond the near plane, with a shadow ray
+    /// of positive length.
+    pub ok: M<L>,
+    pub pixel: I<L>,
+    /// From the point (pushed off its surface) to the eye, ending at the near plane.
+    pub ray: Rays<L>,
+    /// Squared distance from the eye, cosine at the camera, unit direction toward the eye.
+    pub dist2: F<L>,
+    pub cos_cam: F<L>,
+    pub to_eye: V<L>,
+}
+
+impl Camera {
+    /// Primary rays through image positions `(x, y)` in pixels: their origins on the near
+    /// plane, their unit directions, and the cosines to the view axis.
+    #[inline(always)]
+    pub fn rays<L: Lanes>(&self, x: F<L>, y: F<L>) -> (V<L>, V<L>, F<L>) {
+        let v = |v: Vec3| V3::broadcast(v.x, v.y, v.z);
+        let d = v(self.f32_base) + v(self.f32_dx) * x + v(self.f32_dy) * y;
+        // d·forward = 1, so eye + d·near lies on the near plane.
+        let origin = v(self.f32_eye) + d * F::<L>::splat(self.f32_near);
+        let d = d.normalize();
+        (origin, d, d.dot(v(self.forward.as_vec3())))
+    }
+
+    /// The image-normalised density per steradian of a primary ray at `cos` to the view
+    /// axis: `1 / (A cos³θ)`, `A` the image-plane area at unit distance.
+    #[inline(always)]
+    pub fn pdf_w<L: Lanes>(&self, cos: F<L>) -> F<L> {
+        F::<L>::one() / (F::<L>::splat(self.image_plane_area() as f32) * cos * cos * cos)
+    }
+
+    /// Surface points `x` (normal `n`, offset bound `err`) as the camera sees them: the
+    /// pixel each projects to, and the shadow ray toward the eye. The ray runs from `x`,
+    /// pushed off its surface toward the eye, aimed at the eye from there (aimed from `x`,
+    /// it would pass the eye by up to the offset and cross a surface through the eye before
+    /// reaching it), and stops at the near plane, where camera rays start: geometry
+    /// between the near plane and the eye is invisible to the camera. It ends the origin's
+    /// offset bound short of that.
+    #[inline(always)]
+    pub fn see<L: Lanes>(&self, x: V<L>, n: V<L>, err: F<L>) -> Seen<L> {
+        let dv = |v: DVec3| V3::broadcast(v.x, v.y, v.z);
+        let (eye, fw) = (dv(self.eye), dv(self.forward));
+        let (zero, one) = (D::<L>::zero(), D::<L>::one());
+        let v = widen3::<L>(x) - eye;
+        // Camera::project, in lanes.
+        let depth = v.dot(fw);
+        let inv = one / depth;
+        let (w, h) = (self.width as f64, self.height as f64);
+        let px =
+            v.dot(dv(self.right)) * inv * D::<L>::splat(self.px_per_x) + D::<L>::splat(0.5 * w);
+        let py = D::<L>::splat(0.5 * h) - v.dot(dv(self.up)) * inv * D::<L>::splat(self.px_per_y);
+        let in_image = depth.gt(zero)
+            & px.ge(zero)
+            & py.ge(zero)
+            & px.lt(D::<L>::splat(w))
+            & py.lt(D::<L>::splat(h));
+        let beyond_near = !depth.le(D::<L>::splat(self.near));
+        let d2 = v.length_squared();
+        let inv_d = one / d2.sqrt();
+        let to_eye = narrow3::<L>(-v * inv_d);
+        let o = offset::<L>(x, n, err, to_eye);
+        let to_o: VD<L> = eye - widen3::<L>(o);
+        let dist_o = to_o.length();
+        let depth_o = -to_o.dot(fw);
+        let tmax = L::narrow(dist_o - D::<L>::splat(self.near) * dist_o / depth_o) - err;
+        let pixel = I::<L>::from_fn(|l| {
+            let (x, y) = (px.lane(l), py.lane(l));
+            ((y as u32).min(self.height - 1) * self.width + (x as u32).min(self.width - 1)) as i32
+        });
+        Seen {
+            ok: L::mask_to_f(in_image & beyond_near) & tmax.gt(F::<L>::zero()),
+            pixel,
+            ray: Rays {
+                o,
+                d: narrow3::<L>(to_o / dist_o),
+                tmax,
+            },
+            dist2: L::narrow(d2),
+            cos_cam: L::narrow(depth * inv_d),
+            to_eye,
+        }
     }
 }
 

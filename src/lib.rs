@@ -7,6 +7,7 @@
 
 pub use neumann_kernels as kernels;
 
+pub mod bsdf;
 pub mod camera;
 pub mod cli;
 pub mod film;
@@ -22,5 +23,7 @@ pub mod render;
 pub mod rng;
 pub mod sampling;
 pub mod scene;
+pub mod spawn;
 pub mod tools;
 pub mod tracer;
+pub mod warp;

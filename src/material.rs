@@ -78,6 +78,21 @@ impl GaussianLobe {
         }
     }
 
+    /// `1 / 2σ²`.
+    pub fn inv_2s2(&self) -> f32 {
+        self.inv_2s2
+    }
+
+    /// `1 / C(σ)`, the normalisation.
+    pub fn norm(&self) -> f32 {
+        self.norm
+    }
+
+    /// The Rayleigh mass on [0, π], `1 - exp(-π²/2σ²)`.
+    pub fn trunc(&self) -> f32 {
+        self.trunc
+    }
+
     /// Density per steradian of a direction at angle `theta` from the lobe axis.
     #[inline]
     pub fn density(&self, theta: f32) -> f32 {

@@ -10,6 +10,8 @@
 
 use glam::Vec3;
 
+use crate::lanes::{F, Lanes, M, Mask, Real, V};
+
 /// Multiple of f32 epsilon in the offset bounds.
 pub const OFFSET_ULPS: f32 = 8.0;
 
@@ -26,7 +28,7 @@ pub fn max_abs(v: Vec3) -> f32 {
 /// the scale is `(max|y| + k0) + k1` about the centre (`k0` the centre's largest magnitude,
 /// `k1` the radius), or `max|y| + max|y − anchor|` for a huge sphere anchored at its
 /// surface.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct PointErr {
     pub surface_anchor: bool,
     pub anchor: Vec3,
@@ -64,5 +66,45 @@ impl PointErr {
             max_abs(y) + self.k0 + self.k1
         };
         OFFSET_EPS * scale
+    }
+}
+
+/// The offset bounds of points `y` in lanes, each on a sphere with bound constants `e`
+/// ([`PointErr`], one a lane).
+#[inline(always)]
+pub fn bound<L: Lanes>(e: &PointErrs<L>, y: V<L>) -> F<L> {
+    let m = y.abs().max_element();
+    let mut scale = m + e.k0 + e.k1;
+    if e.anchored.any() {
+        let s = m + (y - e.anchor).abs().max_element();
+        scale = F::<L>::select(e.anchored, s, scale);
+    }
+    F::<L>::splat(OFFSET_EPS) * scale
+}
+
+/// [`PointErr`]s in lanes.
+#[derive(Clone, Copy, Debug)]
+pub struct PointErrs<L: Lanes> {
+    pub anchored: M<L>,
+    pub anchor: V<L>,
+    pub k0: F<L>,
+    pub k1: F<L>,
+}
+
+impl<L: Lanes> PointErrs<L> {
+    /// Lane `l` takes `e(l)`.
+    #[inline(always)]
+    pub fn gather<'a>(e: impl Fn(usize) -> &'a PointErr) -> Self {
+        let mut bits = 0;
+        for l in 0..L::N {
+            bits |= (e(l).surface_anchor as u32) << l;
+        }
+        let f = |g: fn(&PointErr) -> f32| F::<L>::from_fn(|l| g(e(l)));
+        PointErrs {
+            anchored: M::<L>::from_bitmask(bits),
+            anchor: crate::lanes::V3::new(f(|e| e.anchor.x), f(|e| e.anchor.y), f(|e| e.anchor.z)),
+            k0: f(|e| e.k0),
+            k1: f(|e| e.k1),
+        }
     }
 }

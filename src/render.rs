@@ -11,10 +11,10 @@ use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
 use crate::film::{Film, FilmBand};
-use crate::integrator::bdpt::{self, BdptConfig};
+use crate::integrator::bdpt::BdptConfig;
 use crate::integrator::mis::MisMode;
 use crate::integrator::pt::{self, PtConfig};
-use crate::integrator::{Method, RayCounts, Tile, TileSamples};
+use crate::integrator::{Method, RayCounts, Tile, TileJob, TileSamples};
 use crate::scene::Scene;
 use crate::tracer::{Backend, Tracer};
 
@@ -473,14 +473,21 @@ impl Pass<'_> {
     }
 
     /// Renders samples `first .. first + n` of tile `t` into `out`; false if stopped.
-    fn tile(&self, t: Tile, first: u32, n: u32, out: &mut TileSamples) -> bool {
-        let (scene, job, tr) = (self.scene, self.job, self.tracer);
-        let (seed, stop) = (job.seed, self.stop);
-        match job.method {
-            Method::Pt => pt::render_tile(scene, tr, &job.pt, t, first, n, seed, stop, out),
-            Method::Lt | Method::Bdpt => {
-                bdpt::render_tile(scene, tr, &self.bdpt, t, first, n, seed, stop, out)
-            }
+    fn tile(&self, tile: Tile, first: u32, n: u32, out: &mut TileSamples) -> bool {
+        let job = TileJob {
+            scene: self.scene,
+            tracer: self.tracer,
+            tile,
+            first,
+            n,
+            seed: self.job.seed,
+            stop: self.stop,
+        };
+        let wavefront = self.job.backend.wavefront();
+        match (self.job.method, wavefront) {
+            (Method::Pt, false) => pt::reference::render_tile(&job, &self.job.pt, out),
+            (Method::Pt, true) => pt::wavefront::render_tile(&job, &self.job.pt, out),
+            (Method::Lt | Method::Bdpt, _) => todo!("bdpt {:?}", self.bdpt),
         }
         .is_some()
     }

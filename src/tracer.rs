@@ -1,21 +1,22 @@
-//! The backend seam: integrators hand a tracer a batch of rays and get back hits or
-//! occlusion bits. `ScalarTracer` is the reference; `PacketTracer` walks the batch eight
-//! rays at a time; `WideTracer` tests one ray against eight primitives at a time. All three
+//! The backend seam: integrators ask a tracer for the closest hit or the occlusion of one
+//! ray (the reference integrators) or of a batch of rays, packet by packet (the wavefront
+//! integrators). `ScalarTracer` is the reference; `PacketTracer` walks a batch eight rays
+//! at a time; `WideTracer` tests one ray against eight primitives at a time. All three
 //! return bit-identical answers (see `neumann-kernels`).
 
-use neumann_kernels::{Geometry, Hit, LANES, Ray, RayBatch};
+use neumann_kernels::wide::{f32x8, i32x8};
+use neumann_kernels::{Geometry, Hit, Hit8, LANES, Ray, RayBatch};
 
-/// Something that answers closest-hit and any-hit queries for batches of rays.
+/// Something that answers closest-hit and any-hit queries.
 pub trait Tracer: Sync {
-    /// `hits[i]` = closest hit of ray `i` in its `(tmin, tmax)`.
-    fn intersect(&self, rays: &RayBatch, hits: &mut [Hit]);
-    /// `blocked[i]` = whether anything is hit by ray `i` in its `(tmin, tmax)`.
-    fn occluded(&self, rays: &RayBatch, blocked: &mut [bool]);
-    /// Whether integrators should also shade in eight SIMD lanes where they can (light
-    /// sampling), bit-identical to shading one at a time: the packet backend's choice.
-    fn shade_in_lanes(&self) -> bool {
-        false
-    }
+    /// The closest hit of `ray` in its `(tmin, tmax)`.
+    fn intersect_one(&self, ray: &Ray) -> Hit;
+    /// Whether anything is hit by `ray` in its `(tmin, tmax)`.
+    fn occluded_one(&self, ray: &Ray) -> bool;
+    /// `hits[k]` = the closest hits of packet `k` of `rays` (`prim` -1 for no hit).
+    fn intersect(&self, rays: &RayBatch, hits: &mut [Hit8]);
+    /// Bit `l` of `blocked[k]` = whether ray `l` of packet `k` is blocked.
+    fn occluded(&self, rays: &RayBatch, blocked: &mut [u8]);
 }
 
 /// Which tracer to use.
@@ -47,6 +48,12 @@ impl Backend {
             Backend::Wide => Box::new(WideTracer(geo)),
         }
     }
+
+    /// Whether renders on this backend run the wavefront integrators (eight paths at a
+    /// time) rather than the reference integrators (one path at a time).
+    pub fn wavefront(self) -> bool {
+        self == Backend::Packet
+    }
 }
 
 pub struct ScalarTracer<'a>(pub &'a Geometry);
@@ -55,69 +62,107 @@ pub struct WideTracer<'a>(pub &'a Geometry);
 
 fn check(rays: &RayBatch, n: usize) {
     assert!(
-        n >= rays.len(),
-        "output holds {n} entries for {} rays",
+        n >= rays.num_packets(),
+        "output holds {n} packets for {} rays",
         rays.len()
     );
 }
 
-/// The one-ray-at-a-time backends: `f` answers ray `i` into `out[i]`.
+/// A batch answered one ray at a time by `f`, packed into packets.
 #[inline]
-fn each_ray<T>(rays: &RayBatch, out: &mut [T], f: impl Fn(&Ray) -> T) {
-    check(rays, out.len());
-    for (i, o) in out.iter_mut().take(rays.len()).enumerate() {
-        *o = f(&rays.get(i));
+fn hits_one_by_one(rays: &RayBatch, hits: &mut [Hit8], f: impl Fn(&Ray) -> Hit) {
+    check(rays, hits.len());
+    for (k, out) in hits.iter_mut().take(rays.num_packets()).enumerate() {
+        let n = (rays.len() - k * LANES).min(LANES);
+        let (mut t, mut prim) = ([f32::NAN; LANES], [-1i32; LANES]);
+        for l in 0..n {
+            let h = f(&rays.get(k * LANES + l));
+            t[l] = h.t;
+            prim[l] = if h.is_hit() { h.prim as i32 } else { -1 };
+        }
+        *out = Hit8 {
+            t: f32x8::new(t),
+            prim: i32x8::new(prim),
+        };
+    }
+}
+
+/// Occlusion of a batch answered one ray at a time by `f`.
+#[inline]
+fn blocked_one_by_one(rays: &RayBatch, blocked: &mut [u8], f: impl Fn(&Ray) -> bool) {
+    check(rays, blocked.len());
+    for (k, out) in blocked.iter_mut().take(rays.num_packets()).enumerate() {
+        let n = (rays.len() - k * LANES).min(LANES);
+        *out = (0..n).fold(0, |bits, l| bits | (f(&rays.get(k * LANES + l)) as u8) << l);
     }
 }
 
 impl Tracer for ScalarTracer<'_> {
-    fn intersect(&self, rays: &RayBatch, hits: &mut [Hit]) {
-        each_ray(rays, hits, |r| self.0.intersect(r));
+    #[inline]
+    fn intersect_one(&self, ray: &Ray) -> Hit {
+        self.0.intersect(ray)
     }
 
-    fn occluded(&self, rays: &RayBatch, blocked: &mut [bool]) {
-        each_ray(rays, blocked, |r| self.0.occluded(r));
+    #[inline]
+    fn occluded_one(&self, ray: &Ray) -> bool {
+        self.0.occluded(ray)
+    }
+
+    fn intersect(&self, rays: &RayBatch, hits: &mut [Hit8]) {
+        hits_one_by_one(rays, hits, |r| self.0.intersect(r));
+    }
+
+    fn occluded(&self, rays: &RayBatch, blocked: &mut [u8]) {
+        blocked_one_by_one(rays, blocked, |r| self.0.occluded(r));
     }
 }
 
 impl Tracer for PacketTracer<'_> {
-    fn shade_in_lanes(&self) -> bool {
-        true
+    fn intersect_one(&self, ray: &Ray) -> Hit {
+        self.0
+            .intersect8(&neumann_kernels::Ray8::from_rays(&[*ray]))
+            .lane(0)
     }
 
-    fn intersect(&self, rays: &RayBatch, hits: &mut [Hit]) {
+    fn occluded_one(&self, ray: &Ray) -> bool {
+        self.0
+            .occluded8(&neumann_kernels::Ray8::from_rays(&[*ray]))
+            .to_bitmask()
+            & 1
+            != 0
+    }
+
+    fn intersect(&self, rays: &RayBatch, hits: &mut [Hit8]) {
         check(rays, hits.len());
-        let hits = &mut hits[..rays.len()];
-        for (p, out) in rays.packets().iter().zip(hits.chunks_mut(LANES)) {
-            let h = self.0.intersect8(p);
-            let (t, prim) = (h.t.to_array(), h.prim.to_array());
-            for (l, o) in out.iter_mut().enumerate() {
-                *o = Hit {
-                    t: t[l],
-                    prim: prim[l] as u32, // -1 is NO_HIT (u32::MAX)
-                };
-            }
+        for (p, out) in rays.packets().iter().zip(hits.iter_mut()) {
+            *out = self.0.intersect8(p);
         }
     }
 
-    fn occluded(&self, rays: &RayBatch, blocked: &mut [bool]) {
+    fn occluded(&self, rays: &RayBatch, blocked: &mut [u8]) {
         check(rays, blocked.len());
-        let blocked = &mut blocked[..rays.len()];
-        for (p, out) in rays.packets().iter().zip(blocked.chunks_mut(LANES)) {
-            let bits = self.0.occluded8(p).to_bitmask();
-            for (l, o) in out.iter_mut().enumerate() {
-                *o = bits & (1 << l) != 0;
-            }
+        for (p, out) in rays.packets().iter().zip(blocked.iter_mut()) {
+            *out = self.0.occluded8(p).to_bitmask() as u8;
         }
     }
 }
 
 impl Tracer for WideTracer<'_> {
-    fn intersect(&self, rays: &RayBatch, hits: &mut [Hit]) {
-        each_ray(rays, hits, |r| self.0.intersect_wide(r));
+    #[inline]
+    fn intersect_one(&self, ray: &Ray) -> Hit {
+        self.0.intersect_wide(ray)
     }
 
-    fn occluded(&self, rays: &RayBatch, blocked: &mut [bool]) {
-        each_ray(rays, blocked, |r| self.0.occluded_wide(r));
+    #[inline]
+    fn occluded_one(&self, ray: &Ray) -> bool {
+        self.0.occluded_wide(ray)
+    }
+
+    fn intersect(&self, rays: &RayBatch, hits: &mut [Hit8]) {
+        hits_one_by_one(rays, hits, |r| self.0.intersect_wide(r));
+    }
+
+    fn occluded(&self, rays: &RayBatch, blocked: &mut [u8]) {
+        blocked_one_by_one(rays, blocked, |r| self.0.occluded_wide(r));
     }
 }

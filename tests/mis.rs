@@ -178,7 +178,7 @@ fn strategy_pdf(st: &Setup, s: usize, t: usize) -> f64 {
     }
     if s == 1 && t >= 2 {
         // Next-event estimation from x_{t-1} picks x_k.
-        let nee = st.lights.pdf(0, p.x[k - 1], p.x[k]) as f64 * cosv(p, k, k - 1) as f64
+        let nee = st.lights.pdf_one(0, p.x[k - 1], p.x[k]) as f64 * cosv(p, k, k - 1) as f64
             / d2(p, k - 1, k) as f64;
         return pdf * nee;
     }
@@ -229,7 +229,7 @@ fn recursive_weights(st: &Setup, mode: MisMode) -> Vec<f64> {
     // Light subpath states at x_{k-1} .. x1.
     let mut light = vec![SubpathMis::default(); k + 1];
     if k >= 2 {
-        let nee = st.lights.pdf(0, p.x[k - 1], p.x[k]);
+        let nee = st.lights.pdf_one(0, p.x[k - 1], p.x[k]);
         let mut l = SubpathMis::light_first_hit(
             mode,
             nee,
@@ -265,7 +265,7 @@ fn recursive_weights(st: &Setup, mode: MisMode) -> Vec<f64> {
                 if direct {
                     0.0
                 } else {
-                    st.lights.pdf(0, p.x[k - 1], p.x[k])
+                    st.lights.pdf_one(0, p.x[k - 1], p.x[k])
                 },
                 cosv(p, k, k - 1),
                 d2(p, k - 1, k),
@@ -279,7 +279,7 @@ fn recursive_weights(st: &Setup, mode: MisMode) -> Vec<f64> {
                 mis::weight_nee(
                     mode,
                     &cam[z],
-                    st.lights.pdf(0, p.x[z], p.x[k]),
+                    st.lights.pdf_one(0, p.x[z], p.x[k]),
                     bsdf_pdf(p, z, z - 1, k),
                     bsdf_pdf(p, z, k, z - 1),
                     emission_pdf_w(st, z),

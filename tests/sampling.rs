@@ -412,7 +412,7 @@ fn sphere_light_sampling_fits_from_outside_and_inside() {
                     let b = f.dot(d);
                     let disc = b * b - (f.dot(f) - r * r);
                     let t = -b + disc.max(0.0).sqrt();
-                    lights.pdf(0, x, (o + d * t).as_vec3()) as f64
+                    lights.pdf_one(0, x, (o + d * t).as_vec3()) as f64
                 },
             )
         };
@@ -422,7 +422,7 @@ fn sphere_light_sampling_fits_from_outside_and_inside() {
         let mut rng = Rng::seeded(4);
         for _ in 0..1000 {
             let s = lights.sample_one(0, x, [rng.f32(), rng.f32()]).unwrap();
-            let p = lights.pdf(0, x, s.point);
+            let p = lights.pdf_one(0, x, s.point);
             assert!((s.pdf - p).abs() <= 1e-3 * p, "{} vs {p}", s.pdf);
             assert!(((s.point.as_dvec3() - c).length() - r).abs() < 1e-5 * (1.0 + r));
             // wi is the direction to that point (from outside it is built from the sampled

@@ -27,11 +27,13 @@
 //!
 //! Each heuristic is multiplicative (`mis(a / b) = mis(a) / mis(b)`), so a weight
 //! `1 / (1 + Σ mis(a_k / b))` is taken as `mis(b) / (mis(b) + Σ mis(a_k))`: one division
-//! instead of one per ratio (they sat on the critical path of every join).
+//! instead of one per ratio.
 //!
 //! The quantities are f64: with the power heuristic they are products of squared density
 //! ratios along the path, which leave f32's range on long paths or tiny lights (a 7-segment
 //! path with density 1e-35 already overflows it).
+
+use crate::lanes::{D, F, Lanes, M, Real};
 
 /// Which weighting heuristic.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
@@ -46,199 +48,203 @@ pub enum MisMode {
 }
 
 impl MisMode {
-    /// The heuristic applied to a density ratio.
-    #[inline]
-    pub fn mis(self, x: f64) -> f64 {
+    /// The heuristic applied to density ratios.
+    #[inline(always)]
+    pub fn mis<T: Real>(self, x: T) -> T {
         match self {
             MisMode::Power => x * x,
             MisMode::Balance => x,
-            MisMode::Uniform => {
-                if x > 0.0 {
-                    1.0
-                } else {
-                    0.0
-                }
-            }
+            MisMode::Uniform => T::select(x.gt(T::zero()), T::one(), T::zero()),
         }
     }
 }
 
 /// The running MIS quantities of a subpath at its current vertex.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct SubpathMis {
-    pub dvcm: f64,
-    pub dvc: f64,
+#[derive(Clone, Copy, Debug, Default)]
+pub struct SubpathMis<L: Lanes> {
+    pub dvcm: D<L>,
+    pub dvc: D<L>,
 }
 
-impl SubpathMis {
-    /// A camera subpath whose first ray has density `cam_pdf_w` per steradian (image
+/// One end of a connection, as its weight reads it: the density with which this end's
+/// BSDF takes the connection's direction (`fwd`), the density of its own predecessor's
+/// direction given the connection (`rev`), and the connection's cosine at this end.
+#[derive(Clone, Copy, Debug)]
+pub struct End<L: Lanes> {
+    pub fwd: F<L>,
+    pub rev: F<L>,
+    pub cos: F<L>,
+}
+
+/// A camera path's hit on an emitter point `y` (strategy (0, t)).
+#[derive(Clone, Copy, Debug)]
+pub struct EmitterHit<L: Lanes> {
+    /// `t = 2`: the emitter seen directly, where the only other strategy is (1, 1), which
+    /// picks `y` by area with density `area_pdf`.
+    pub direct: M<L>,
+    pub area_pdf: F<L>,
+    /// Otherwise: next-event estimation from the previous camera vertex would pick `y` with
+    /// `nee_pdf_w` per steradian there (`cos_light` at `y`, `dist2` the segment's squared
+    /// length), and a light subpath starting at `y` toward that vertex with
+    /// `emission_pdf_w`.
+    pub nee_pdf_w: F<L>,
+    pub cos_light: F<L>,
+    pub dist2: F<L>,
+    pub emission_pdf_w: F<L>,
+}
+
+/// Next-event estimation at a camera vertex (strategy (1, t)).
+#[derive(Clone, Copy, Debug)]
+pub struct NextEvent<L: Lanes> {
+    /// The light point was chosen with `nee_pdf_w` per steradian at the vertex.
+    pub nee_pdf_w: F<L>,
+    /// The vertex's end of the connection.
+    pub bsdf: End<L>,
+    /// A light subpath from the light point toward the vertex has `emission_pdf_w`;
+    /// `cos_light` at the light point.
+    pub emission_pdf_w: F<L>,
+    pub cos_light: F<L>,
+}
+
+impl<L: Lanes> SubpathMis<L> {
+    /// Camera subpaths whose first ray has density `cam_pdf_w` per steradian (image
     /// normalised).
-    #[inline]
-    pub fn camera(m: MisMode, cam_pdf_w: f32) -> Self {
+    #[inline(always)]
+    pub fn camera(m: MisMode, cam_pdf_w: F<L>) -> Self {
         SubpathMis {
-            dvcm: m.mis(1.0 / cam_pdf_w as f64),
-            dvc: 0.0,
+            dvcm: m.mis(D::<L>::one() / L::widen(cam_pdf_w)),
+            dvc: D::<L>::zero(),
         }
     }
 
-    /// A light subpath at its first hit `y1`, emitted from `y0` with density
+    /// Light subpaths at their first hit `y1`, emitted from `y0` with density
     /// `emission_pdf_w` (light selection × area × direction), where next-event estimation
-    /// from `y1` would pick `y0` with density `nee_pdf_w` per steradian at `y1`;
-    /// `cos_y0`, `cos_y1` are the cosines of the segment at either end.
-    #[inline]
+    /// from `y1` would pick `y0` with density `nee_pdf_w` per steradian at `y1`; `cos_y0`,
+    /// `cos_y1` are the cosines of the segment at either end.
+    #[inline(always)]
     pub fn light_first_hit(
         m: MisMode,
-        nee_pdf_w: f32,
-        emission_pdf_w: f32,
-        cos_y0: f32,
-        cos_y1: f32,
+        nee_pdf_w: F<L>,
+        emission_pdf_w: F<L>,
+        cos: [F<L>; 2],
     ) -> Self {
-        let (nee, emit, c0, c1) = (
-            nee_pdf_w as f64,
-            emission_pdf_w as f64,
-            cos_y0 as f64,
-            cos_y1 as f64,
-        );
-        let inv = 1.0 / (emit * c1);
+        let (nee, emit) = (L::widen(nee_pdf_w), L::widen(emission_pdf_w));
+        let (c0, c1) = (L::widen(cos[0]), L::widen(cos[1]));
+        let inv = D::<L>::one() / (emit * c1);
         SubpathMis {
             dvcm: m.mis(nee * c0 * inv),
             dvc: m.mis(c0 * inv),
         }
     }
 
-    /// Arriving at a new vertex over a segment of squared length `dist2`, with cosine `cos`
+    /// Arriving at new vertices over segments of squared length `dist2`, with cosine `cos`
     /// (> 0) at the new vertex.
-    #[inline]
-    pub fn hit(&mut self, m: MisMode, dist2: f32, cos: f32) {
-        let inv = 1.0 / m.mis(cos as f64);
-        self.dvcm *= m.mis(dist2 as f64) * inv;
+    #[inline(always)]
+    pub fn hit(&mut self, m: MisMode, dist2: F<L>, cos: F<L>) {
+        let inv = D::<L>::one() / m.mis(L::widen(cos));
+        self.dvcm *= m.mis(L::widen(dist2)) * inv;
         self.dvc *= inv;
     }
 
-    /// Leaving a vertex in a sampled direction with cosine `cos_out` (> 0), density
+    /// Leaving vertices in sampled directions with cosine `cos_out` (> 0), density
     /// `dir_pdf`, and reverse density `rev_pdf` (of sampling the arrival direction given the
-    /// new one); `delta` for a specular choice.
-    #[inline]
-    pub fn scatter(&mut self, m: MisMode, cos_out: f32, dir_pdf: f32, rev_pdf: f32, delta: bool) {
-        let (cos_out, dir_pdf, rev_pdf) = (cos_out as f64, dir_pdf as f64, rev_pdf as f64);
-        if delta {
-            self.dvcm = 0.0;
-            self.dvc *= m.mis(cos_out);
-        } else {
-            let inv = 1.0 / dir_pdf;
-            self.dvc = m.mis(cos_out * inv) * (self.dvc * m.mis(rev_pdf) + self.dvcm);
-            self.dvcm = m.mis(inv);
-        }
+    /// new one); `delta` lanes made a specular choice.
+    #[inline(always)]
+    pub fn scatter(
+        &mut self,
+        m: MisMode,
+        cos_out: F<L>,
+        (dir_pdf, rev_pdf): (F<L>, F<L>),
+        delta: M<L>,
+    ) {
+        let (cos_out, dir_pdf, rev_pdf) = (L::widen(cos_out), L::widen(dir_pdf), L::widen(rev_pdf));
+        let delta = L::mask_to_d(delta);
+        let inv = D::<L>::one() / dir_pdf;
+        let dvc = m.mis(cos_out * inv) * (self.dvc * m.mis(rev_pdf) + self.dvcm);
+        let dvcm = m.mis(inv);
+        self.dvc = D::<L>::select(delta, self.dvc * m.mis(cos_out), dvc);
+        self.dvcm = D::<L>::select(delta, D::<L>::zero(), dvcm);
+    }
+
+    /// This subpath's factor in a connection at an end with reverse density `rev`:
+    /// `dvcm + dvc · mis(rev)`.
+    #[inline(always)]
+    fn factor(&self, m: MisMode, rev: F<L>) -> D<L> {
+        self.dvcm + self.dvc * m.mis(L::widen(rev))
     }
 }
 
-/// Weight of a camera path that hits an emitter point `y` (strategy (0, t)).
-///
-/// For `t = 2` (the emitter seen directly) the only other strategy is (1, 1), which picks `y`
-/// by area with density `area_pdf`. Otherwise next-event estimation from the previous camera
-/// vertex would pick `y` with `nee_pdf_w` per steradian there (`cos_light` at `y`, `dist2`
-/// the segment's squared length), and a light subpath starting at `y` toward that vertex with
-/// `emission_pdf_w`.
-#[allow(clippy::too_many_arguments)]
-#[inline]
-pub fn weight_emitter_hit(
-    m: MisMode,
-    cam: &SubpathMis,
-    direct_view: bool,
-    area_pdf: f32,
-    nee_pdf_w: f32,
-    cos_light: f32,
-    dist2: f32,
-    emission_pdf_w: f32,
-) -> f32 {
-    if direct_view {
-        return (1.0 / (1.0 + m.mis(area_pdf as f64) * cam.dvcm)) as f32;
-    }
-    let d = m.mis(dist2 as f64);
-    let w_camera = m.mis(nee_pdf_w as f64 * cos_light as f64) * cam.dvcm
-        + m.mis(emission_pdf_w as f64) * cam.dvc * d;
-    (d / (d + w_camera)) as f32
+/// `d / (d + others)`, narrowed.
+#[inline(always)]
+fn share<L: Lanes>(d: D<L>, others: D<L>) -> F<L> {
+    L::narrow(d / (others + d))
 }
 
-/// Weight of next-event estimation at a camera vertex (strategy (1, t)): the light point was
-/// chosen with `nee_pdf_w` per steradian; the vertex's BSDF would choose that direction with
-/// `bsdf_pdf` and the reverse one with `bsdf_rev_pdf`; a light subpath from the light point
-/// toward the vertex has `emission_pdf_w`; `cos_cam`, `cos_light` at either end.
-#[allow(clippy::too_many_arguments)]
-#[inline]
-pub fn weight_nee(
-    m: MisMode,
-    cam: &SubpathMis,
-    nee_pdf_w: f32,
-    bsdf_pdf: f32,
-    bsdf_rev_pdf: f32,
-    emission_pdf_w: f32,
-    cos_cam: f32,
-    cos_light: f32,
-) -> f32 {
-    let (nee, emit, cos_light) = (nee_pdf_w as f64, emission_pdf_w as f64, cos_light as f64);
-    let d = m.mis(nee * cos_light);
-    let w_light = m.mis(bsdf_pdf as f64 * cos_light);
-    let w_camera = m.mis(emit * cos_cam as f64) * (cam.dvcm + cam.dvc * m.mis(bsdf_rev_pdf as f64));
-    (d / (w_light + d + w_camera)) as f32
+/// Weight of a camera path that hits an emitter (strategy (0, t)).
+#[inline(always)]
+pub fn weight_emitter_hit<L: Lanes>(m: MisMode, cam: &SubpathMis<L>, e: &EmitterHit<L>) -> F<L> {
+    let one = D::<L>::one();
+    let direct = L::narrow(one / (one + m.mis(L::widen(e.area_pdf)) * cam.dvcm));
+    let d = m.mis(L::widen(e.dist2));
+    let w_camera = m.mis(L::widen(e.nee_pdf_w) * L::widen(e.cos_light)) * cam.dvcm
+        + m.mis(L::widen(e.emission_pdf_w)) * cam.dvc * d;
+    F::<L>::select(e.direct, direct, L::narrow(d / (d + w_camera)))
+}
+
+/// Weight of next-event estimation at a camera vertex (strategy (1, t)).
+#[inline(always)]
+pub fn weight_nee<L: Lanes>(m: MisMode, cam: &SubpathMis<L>, e: &NextEvent<L>) -> F<L> {
+    let cos_light = L::widen(e.cos_light);
+    let d = m.mis(L::widen(e.nee_pdf_w) * cos_light);
+    let w_light = m.mis(L::widen(e.bsdf.fwd) * cos_light);
+    let w_camera =
+        m.mis(L::widen(e.emission_pdf_w) * L::widen(e.bsdf.cos)) * cam.factor(m, e.bsdf.rev);
+    L::narrow(d / (w_light + d + w_camera))
 }
 
 /// Weight of connecting light vertex `y` to the camera (strategy (s, 1), s >= 2): a camera
-/// ray would take that direction with `cam_pdf_w` per steradian at the eye (`cos_y` at `y`,
-/// `dist2` from the eye); `y`'s BSDF samples the direction back toward its predecessor with
-/// `light_rev_pdf` given the camera direction.
-#[inline]
-pub fn weight_to_camera(
+/// ray would take that direction with `cam_pdf_w` per steradian at the eye (`y.cos` at
+/// `y`, `dist2` from the eye); `y.rev` is the density of `y`'s predecessor given the
+/// camera direction.
+#[inline(always)]
+pub fn weight_to_camera<L: Lanes>(
     m: MisMode,
-    light: &SubpathMis,
-    cam_pdf_w: f32,
-    cos_y: f32,
-    dist2: f32,
-    light_rev_pdf: f32,
-) -> f32 {
-    let d = m.mis(dist2 as f64);
-    let w_light = m.mis(cam_pdf_w as f64 * cos_y as f64)
-        * (light.dvcm + light.dvc * m.mis(light_rev_pdf as f64));
-    (d / (w_light + d)) as f32
+    light: &SubpathMis<L>,
+    cam_pdf_w: F<L>,
+    y: &End<L>,
+    dist2: F<L>,
+) -> F<L> {
+    let d = m.mis(L::widen(dist2));
+    let w_light = m.mis(L::widen(cam_pdf_w) * L::widen(y.cos)) * light.factor(m, y.rev);
+    share::<L>(d, w_light)
 }
 
-/// Weight of splatting a light's start point to the camera (strategy (1, 1)): it was chosen
-/// by area with `area_pdf`; a camera ray would reach it with `cam_pdf_w` per steradian
-/// (`cos_y` at the point, `dist2` from the eye).
-#[inline]
-pub fn weight_light_point_to_camera(
+/// Weight of splatting a light's start point to the camera (strategy (1, 1)): it was
+/// chosen by area with `area_pdf`; a camera ray would reach it with `cam_pdf_w` per
+/// steradian (`cos_y` at the point, `dist2` from the eye).
+#[inline(always)]
+pub fn weight_light_point_to_camera<L: Lanes>(
     m: MisMode,
-    cam_pdf_w: f32,
-    cos_y: f32,
-    dist2: f32,
-    area_pdf: f32,
-) -> f32 {
-    let d = m.mis(dist2 as f64 * area_pdf as f64);
-    (d / (d + m.mis(cam_pdf_w as f64 * cos_y as f64))) as f32
+    cam_pdf_w: F<L>,
+    cos_y: F<L>,
+    dist2: F<L>,
+    area_pdf: F<L>,
+) -> F<L> {
+    let d = m.mis(L::widen(dist2) * L::widen(area_pdf));
+    L::narrow(d / (d + m.mis(L::widen(cam_pdf_w) * L::widen(cos_y))))
 }
 
-/// Weight of joining camera vertex `z` and light vertex `y` (strategy (s, t), s, t >= 2):
-/// `cam_pdf_w` is `z`'s BSDF density of the direction to `y`, `light_pdf_w` `y`'s of the
-/// direction to `z`; `*_rev_pdf` each BSDF's density of its own predecessor given the
-/// connection direction; `cos_cam`, `cos_light` the cosines at `z` and `y`.
-#[allow(clippy::too_many_arguments)]
-#[inline]
-pub fn weight_connect(
+/// Weight of joining camera vertex `z` and light vertex `y` (strategy (s, t), s, t >= 2),
+/// `dist2` apart.
+#[inline(always)]
+pub fn weight_connect<L: Lanes>(
     m: MisMode,
-    cam: &SubpathMis,
-    light: &SubpathMis,
-    cam_pdf_w: f32,
-    cam_rev_pdf: f32,
-    light_pdf_w: f32,
-    light_rev_pdf: f32,
-    cos_cam: f32,
-    cos_light: f32,
-    dist2: f32,
-) -> f32 {
-    let d = m.mis(dist2 as f64);
-    let w_light = m.mis(cam_pdf_w as f64 * cos_light as f64)
-        * (light.dvcm + light.dvc * m.mis(light_rev_pdf as f64));
-    let w_camera = m.mis(light_pdf_w as f64 * cos_cam as f64)
-        * (cam.dvcm + cam.dvc * m.mis(cam_rev_pdf as f64));
-    (d / (w_light + d + w_camera)) as f32
+    (cam, z): (&SubpathMis<L>, &End<L>),
+    (light, y): (&SubpathMis<L>, &End<L>),
+    dist2: F<L>,
+) -> F<L> {
+    let d = m.mis(L::widen(dist2));
+    let w_light = m.mis(L::widen(z.fwd) * L::widen(y.cos)) * light.factor(m, y.rev);
+    let w_camera = m.mis(L::widen(y.fwd) * L::widen(z.cos)) * cam.factor(m, z.rev);
+    L::narrow(d / (w_light + d + w_camera))
 }

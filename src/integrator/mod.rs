@@ -1,60 +1,58 @@
 //! Integrators, each written once over the [`crate::tracer::Tracer`] seam.
 
 pub mod bdpt;
-mod emit;
-mod join;
 pub mod mis;
 pub mod pt;
+mod wave;
+
+use std::sync::atomic::{AtomicBool, Ordering};
 
 use glam::Vec3;
-use neumann_kernels::{Ray, RayBatch};
 
-use crate::num::positive;
+use crate::scene::Scene;
 use crate::tracer::Tracer;
 
-/// A ray leaving surface point `x` (normal `n`, offset bound `err`) in direction `dir`
-/// (unit): the origin is pushed off the surface by `err` to the side `dir` goes.
-#[inline]
-pub fn spawn(x: Vec3, n: Vec3, err: f32, dir: Vec3) -> Ray {
-    let side = if dir.dot(n) >= 0.0 { err } else { -err };
-    Ray::new(x + n * side, dir, 0.0, f32::INFINITY)
+/// A tile's samples to render: which, of which scene, with which tracer.
+#[derive(Clone, Copy)]
+pub struct TileJob<'a> {
+    pub scene: &'a Scene,
+    pub tracer: &'a dyn Tracer,
+    pub tile: Tile,
+    /// Samples `first .. first + n` of every pixel.
+    pub first: u32,
+    pub n: u32,
+    pub seed: u64,
+    /// Raised to stop the render (checked between waves, or between pixels).
+    pub stop: &'a AtomicBool,
 }
 
-/// A shadow ray from surface point `x` to the point `y` whose own offset bound is `err_y`:
-/// it ends `err_y` before `y`, exactly, never at a fraction of its length. `None` when the
-/// two points are closer than their bounds.
-#[inline]
-pub fn shadow_ray(x: Vec3, n: Vec3, err: f32, y: Vec3, err_y: f32) -> Option<Ray> {
-    let side = if (y - x).dot(n) >= 0.0 { err } else { -err };
-    let o = x + n * side;
-    let d = y - o;
-    let dist = d.length();
-    let tmax = dist - err_y;
-    if !positive(tmax) {
-        return None;
+impl TileJob<'_> {
+    /// The tile's samples in slot order: its pixels row by row, each pixel's samples in
+    /// order.
+    pub(crate) fn samples(&self) -> impl Iterator<Item = pt::SampleAt> + '_ {
+        let (t, width) = (self.tile, self.scene.camera().width);
+        (0..t.h).flat_map(move |py| {
+            (0..t.w).flat_map(move |px| {
+                let (x, y) = (t.x0 + px, t.y0 + py);
+                (0..self.n).map(move |k| pt::SampleAt {
+                    slot: (py * t.w + px) * self.n + k,
+                    pixel: y as u64 * width as u64 + x as u64,
+                    index: (self.first + k) as u64,
+                    x,
+                    y,
+                })
+            })
+        })
     }
-    Some(Ray::new(o, d / dist, 0.0, tmax))
-}
 
-/// Drops `items[i]` wherever `keep[i]` is false, in order: the wave loops' compaction, which
-/// keeps the surviving paths aligned with the continuation rays pushed in the same order.
-pub(crate) fn retain_flagged<T>(items: &mut Vec<T>, keep: &[bool]) {
-    debug_assert_eq!(items.len(), keep.len());
-    let mut flags = keep.iter();
-    items.retain(|_| flags.next() == Some(&true));
-}
+    /// Samples in the tile.
+    pub(crate) fn slots(&self) -> usize {
+        (self.tile.w * self.tile.h * self.n) as usize
+    }
 
-/// Traces a wave's shadow rays into `blocked` (one flag per ray) and counts them.
-pub(crate) fn occlude_wave(
-    tracer: &dyn Tracer,
-    rays: &RayBatch,
-    blocked: &mut Vec<bool>,
-    counts: &mut RayCounts,
-) {
-    counts.add_shadow_batch(rays.len());
-    blocked.clear();
-    blocked.resize(rays.len(), false);
-    tracer.occluded(rays, blocked);
+    pub(crate) fn stopped(&self) -> bool {
+        self.stop.load(Ordering::Relaxed)
+    }
 }
 
 /// A rectangle of pixels.

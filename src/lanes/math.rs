@@ -40,8 +40,12 @@ pub fn sin_cos<F: Bits>(x: F) -> (F, F) {
     let r = y.mul_neg_add(c(DP3), y.mul_neg_add(c(DP2), y.mul_neg_add(c(DP1), xa)));
     let r2 = r * r;
     let mut s = poly2(r2, -1.6666654611E-1, 8.3321608736E-3, -1.9515295891E-4) * (r * r2) + r;
-    let mut co = poly2(r2, 4.166664568298827E-2, -1.388731625493765E-3, 2.443315711809948E-5)
-        * (r2 * r2)
+    let mut co = poly2(
+        r2,
+        4.166664568298827E-2,
+        -1.388731625493765E-3,
+        2.443315711809948E-5,
+    ) * (r2 * r2)
         + c::<F>(0.5).mul_neg_add(r2, F::one());
     let one = F::Int::splat(1);
     let swap = !(q & one).eq(F::Int::splat(0));
@@ -70,7 +74,15 @@ pub fn exp_neg<F: Bits>(x: F) -> F {
     let r = F::select(under, F::zero(), r);
     let t = r.mul_neg_add(c(LN2_HI), x);
     let t = r.mul_neg_add(c(LN2_LO), t);
-    let p = poly5(t, 1.0 / 2.0, 1.0 / 6.0, 1.0 / 24.0, 1.0 / 120.0, 1.0 / 720.0, 1.0 / 5040.0);
+    let p = poly5(
+        t,
+        1.0 / 2.0,
+        1.0 / 6.0,
+        1.0 / 24.0,
+        1.0 / 120.0,
+        1.0 / 720.0,
+        1.0 / 5040.0,
+    );
     let z = p.mul_add(t * t, t) + F::one();
     // 2^r from the exponent bits (-126 <= r <= 0 here).
     let scale = F::from_bits((r.to_int_exact() + F::Int::splat(127)) << 23);
@@ -205,7 +217,12 @@ mod tests {
             let v = f32x8::from_fn(|l| chunk[l % chunk.len()]);
             let got = f8(v);
             for l in 0..chunk.len() {
-                assert_eq!(got.lane(l).to_bits(), f1(chunk[l]).to_bits(), "x = {}", chunk[l]);
+                assert_eq!(
+                    got.lane(l).to_bits(),
+                    f1(chunk[l]).to_bits(),
+                    "x = {}",
+                    chunk[l]
+                );
             }
         }
     }
@@ -215,7 +232,9 @@ mod tests {
     }
 
     fn grid(lo: f32, hi: f32, n: usize) -> Vec<f32> {
-        (0..=n).map(|i| lo + (hi - lo) * i as f32 / n as f32).collect()
+        (0..=n)
+            .map(|i| lo + (hi - lo) * i as f32 / n as f32)
+            .collect()
     }
 
     #[test]
@@ -226,8 +245,15 @@ mod tests {
         for &x in &xs {
             let (s, c) = sin_cos(x);
             let (ws, wc) = wide::f32x4::splat(x).sin_cos();
-            assert_eq!((s.to_bits(), c.to_bits()), (ws.as_array()[0].to_bits(), wc.as_array()[0].to_bits()), "{x}");
-            assert!((s - x.sin()).abs() < 1e-6 && (c - x.cos()).abs() < 1e-6, "{x}");
+            assert_eq!(
+                (s.to_bits(), c.to_bits()),
+                (ws.as_array()[0].to_bits(), wc.as_array()[0].to_bits()),
+                "{x}"
+            );
+            assert!(
+                (s - x.sin()).abs() < 1e-6 && (c - x.cos()).abs() < 1e-6,
+                "{x}"
+            );
         }
     }
 
@@ -252,7 +278,10 @@ mod tests {
             assert!(ulps(got, want) <= 3, "ln_1p({y}) = {got}, want {want}");
         }
         for &u in &unit {
-            assert!(ulps(ln(u), u.ln()) <= 2 || (ln(u) - u.ln()).abs() < 1e-7, "ln({u})");
+            assert!(
+                ulps(ln(u), u.ln()) <= 2 || (ln(u) - u.ln()).abs() < 1e-7,
+                "ln({u})"
+            );
         }
         // atan2 over the upper half plane: angles between directions.
         let pts: Vec<(f32, f32)> = (0..100_000)

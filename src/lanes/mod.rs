@@ -41,7 +41,7 @@ pub trait Lanes: Copy + Default + Send + Sync + 'static {
     /// A mask over `f64` lanes.
     type MD: Mask;
     /// 64-bit words for the random streams.
-    type W: rng::Word;
+    type W: rng::Word<F = Self::F>;
 
     fn widen(x: Self::F) -> Self::D;
     /// Rounds to nearest f32, lane by lane.
@@ -114,7 +114,7 @@ impl Lanes for W8 {
 
     #[inline(always)]
     fn mask_to_f(m: F64x8) -> f32x8 {
-        <f32x8 as Mask>::from_bits(m.to_bitmask())
+        <f32x8 as Mask>::from_bitmask(m.to_bitmask())
     }
 }
 

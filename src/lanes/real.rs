@@ -7,8 +7,8 @@
 
 use std::fmt::Debug;
 use std::ops::{
-    Add, AddAssign, BitAnd, BitOr, BitXor, Div, DivAssign, Mul, MulAssign, Neg, Not, Shl, Shr,
-    Sub, SubAssign,
+    Add, AddAssign, BitAnd, BitOr, BitXor, Div, DivAssign, Mul, MulAssign, Neg, Not, Shl, Shr, Sub,
+    SubAssign,
 };
 
 use neumann_kernels::math::FUSED_MUL_ADD;
@@ -18,6 +18,7 @@ use wide::{f32x8, i32x8};
 pub trait Mask:
     Copy
     + Debug
+    + Default
     + BitAnd<Output = Self>
     + BitOr<Output = Self>
     + BitXor<Output = Self>
@@ -30,13 +31,13 @@ pub trait Mask:
     /// Whether every lane is set.
     fn all(self) -> bool;
     /// Bit `l` for lane `l`.
-    fn to_bits(self) -> u32;
+    fn bitmask(self) -> u32;
     /// Lane `l` set where bit `l` is.
-    fn from_bits(bits: u32) -> Self;
+    fn from_bitmask(bits: u32) -> Self;
     /// Whether lane `l` is set.
     #[inline(always)]
     fn is_set(self, l: usize) -> bool {
-        self.to_bits() & (1 << l) != 0
+        self.bitmask() & (1 << l) != 0
     }
 }
 
@@ -157,12 +158,12 @@ impl Mask for bool {
     }
 
     #[inline(always)]
-    fn to_bits(self) -> u32 {
+    fn bitmask(self) -> u32 {
         self as u32
     }
 
     #[inline(always)]
-    fn from_bits(bits: u32) -> bool {
+    fn from_bitmask(bits: u32) -> bool {
         bits & 1 != 0
     }
 }
@@ -231,7 +232,11 @@ macro_rules! scalar_real {
 
             #[inline(always)]
             fn mul_add(self, a: $t, b: $t) -> $t {
-                if $fused { <$t>::mul_add(self, a, b) } else { self * a + b }
+                if $fused {
+                    <$t>::mul_add(self, a, b)
+                } else {
+                    self * a + b
+                }
             }
 
             #[inline(always)]
@@ -372,12 +377,12 @@ impl Mask for f32x8 {
     }
 
     #[inline(always)]
-    fn to_bits(self) -> u32 {
+    fn bitmask(self) -> u32 {
         self.to_bitmask()
     }
 
     #[inline(always)]
-    fn from_bits(bits: u32) -> f32x8 {
+    fn from_bitmask(bits: u32) -> f32x8 {
         let lane = |l: u32| {
             if bits & (1 << l) != 0 {
                 f32::from_bits(u32::MAX)

@@ -14,7 +14,7 @@ use super::real::{Mask, Real};
 use super::{F, Lanes, M};
 
 /// 64-bit words of a width.
-pub trait Word: Copy + std::fmt::Debug + Default + BitXor<Output = Self> {
+pub trait Word: Copy + std::fmt::Debug + Default + BitXor<Output = Self> + Send + Sync {
     type F: Real<Elem = f32>;
     fn wrapping_add(self, o: Self) -> Self;
     fn shl17(self) -> Self;
@@ -195,10 +195,7 @@ pub struct LaneRng<L: Lanes> {
     pub s: [L::W; 4],
 }
 
-impl<L: Lanes> LaneRng<L>
-where
-    L::W: Word<F = F<L>>,
-{
+impl<L: Lanes> LaneRng<L> {
     /// Lane `l` takes the stream of state `state(l)`.
     #[inline(always)]
     pub fn from_fn(mut state: impl FnMut(usize) -> [u64; 4]) -> Self {
@@ -272,16 +269,25 @@ mod tests {
         let mut eight = LaneRng::<W8>::from_fn(|l| seeded_state(seeds[l]));
         for round in 0..10_000u32 {
             // Lane l draws in rounds where bit l of the round number's hash is set.
-            let pattern = (round.wrapping_mul(2_654_435_761) >> 7) as u8 | (round % 3 == 0) as u8 * 0xff;
-            let m = <f32x8 as Mask>::from_bits(pattern as u32);
+            let pattern =
+                (round.wrapping_mul(2_654_435_761) >> 7) as u8 | (round % 3 == 0) as u8 * 0xff;
+            let m = <f32x8 as Mask>::from_bitmask(pattern as u32);
             let got = eight.f32_in(m);
             for l in 0..8 {
                 if pattern & (1 << l) == 0 {
                     continue;
                 }
                 let want = (reference[l].next_u64() >> 40) as f32 * (1.0 / (1u32 << 24) as f32);
-                assert_eq!(got.as_array()[l].to_bits(), want.to_bits(), "round {round} lane {l}");
-                assert_eq!(one[l].f32().to_bits(), want.to_bits(), "round {round} lane {l}");
+                assert_eq!(
+                    got.as_array()[l].to_bits(),
+                    want.to_bits(),
+                    "round {round} lane {l}"
+                );
+                assert_eq!(
+                    one[l].f32().to_bits(),
+                    want.to_bits(),
+                    "round {round} lane {l}"
+                );
             }
         }
     }

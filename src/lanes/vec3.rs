@@ -1,7 +1,7 @@
 //! Three-component vectors of lanes, with `glam`'s operations in `glam`'s order (so that
 //! at width 1 they compute what `Vec3` and `DVec3` compute).
 
-use std::ops::{Add, AddAssign, Mul, MulAssign, Neg, Sub};
+use std::ops::{Add, AddAssign, Div, Mul, MulAssign, Neg, Sub};
 
 use glam::{DVec3, Vec3};
 
@@ -162,6 +162,14 @@ impl<T: Real> Mul<T> for V3<T> {
     #[inline(always)]
     fn mul(self, s: T) -> Self {
         V3::new(self.x * s, self.y * s, self.z * s)
+    }
+}
+
+impl<T: Real> Div<T> for V3<T> {
+    type Output = Self;
+    #[inline(always)]
+    fn div(self, s: T) -> Self {
+        V3::new(self.x / s, self.y / s, self.z / s)
     }
 }
 

@@ -2,8 +2,7 @@
 //! `f64x8` issues on fewer ports of the cores this runs on, and is no faster.)
 
 use std::ops::{
-    Add, AddAssign, BitAnd, BitOr, BitXor, Div, DivAssign, Mul, MulAssign, Neg, Not, Sub,
-    SubAssign,
+    Add, AddAssign, BitAnd, BitOr, BitXor, Div, DivAssign, Mul, MulAssign, Neg, Not, Sub, SubAssign,
 };
 
 use wide::{f32x8, f64x4};
@@ -147,12 +146,12 @@ impl Mask for F64x8 {
     }
 
     #[inline(always)]
-    fn to_bits(self) -> u32 {
+    fn bitmask(self) -> u32 {
         self.to_bitmask()
     }
 
     #[inline(always)]
-    fn from_bits(bits: u32) -> F64x8 {
+    fn from_bitmask(bits: u32) -> F64x8 {
         F64x8::mask_from_bits(bits)
     }
 }

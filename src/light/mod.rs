@@ -14,7 +14,10 @@ use glam::{DVec3, Vec3};
 
 use crate::offset::PointErr;
 use crate::sampling::one_minus_cos_cone;
-mod lanes;
+mod sample;
+
+pub use self::sample::LightPoint;
+pub(crate) use self::sample::emission;
 
 /// A light as the scene describes it.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -209,7 +212,7 @@ impl Lights {
     /// Chooses a light with probability `pmf`, exactly for `u` a multiple of 2⁻²⁴ in
     /// [0, 1) (as [`crate::rng::Rng::f32`] draws).
     #[inline]
-    pub fn choose(&self, u: f32) -> usize {
+    pub fn choose_one(&self, u: f32) -> usize {
         let k = (u * SELECT_UNITS as f32) as u32;
         self.cdf
             .partition_point(|&c| c <= k)
@@ -284,7 +287,7 @@ impl Lights {
 
     /// Density per steradian (selection included) with which sampling from `x` produces the
     /// point `y` on light `j`: the value [`Lights::sample_one`] reports for it.
-    pub fn pdf(&self, j: usize, x: Vec3, y: Vec3) -> f32 {
+    pub fn pdf_one(&self, j: usize, x: Vec3, y: Vec3) -> f32 {
         let l = &self.list[j];
         let (c, r) = (l.centre, l.radius);
         let x64 = x.as_dvec3();
@@ -339,7 +342,7 @@ pub(super) mod tests {
         assert_eq!(lights.len(), 3);
         let mut counts = [0u64; 3];
         for k in 0..SELECT_UNITS {
-            counts[lights.choose(k as f32 / SELECT_UNITS as f32)] += 1;
+            counts[lights.choose_one(k as f32 / SELECT_UNITS as f32)] += 1;
         }
         let mut sum = 0.0f64;
         for (j, &c) in counts.iter().enumerate() {

@@ -7,6 +7,7 @@ mod check;
 mod diagnostics;
 mod format;
 pub mod limits;
+mod shading;
 
 use std::path::Path;
 
@@ -14,6 +15,9 @@ use glam::{DVec3, Vec3};
 use neumann_kernels::{Anchor, Geometry, Prim};
 
 pub use self::diagnostics::{SceneError, nearest};
+pub use self::shading::Hits;
+use self::shading::PrimRecord;
+use crate::bsdf::MaterialParams;
 use crate::camera::Camera;
 use crate::light::{LightDesc, Lights};
 use crate::material::Material;
@@ -92,6 +96,9 @@ pub struct Scene {
     /// The material index of each primitive id (spheres, then planes), for
     /// [`Scene::material_of`]: one load instead of decoding the id and reading the object.
     prim_material: Vec<usize>,
+    /// Each primitive and each material as shading in lanes gathers them.
+    prims: Vec<PrimRecord>,
+    material_params: Vec<MaterialParams>,
 }
 
 /// A surface point as a hit gives it (on a sphere, `o + t d` as the kernels computed it; on
@@ -154,10 +161,36 @@ impl Scene {
             geometry,
             sphere_err,
             prim_material,
+            prims: Vec::new(),
+            material_params: desc.materials.iter().map(MaterialParams::of).collect(),
             desc,
         };
         scene.lights = Lights::new(&scene.light_descs(), scene.desc.spheres.len());
+        scene.prims = scene.prim_records();
         scene
+    }
+
+    /// Every primitive's record, by id.
+    fn prim_records(&self) -> Vec<PrimRecord> {
+        let (spheres, planes) = (self.geometry.spheres(), self.geometry.planes());
+        let spheres = (0..spheres.len()).map(|i| {
+            let light = self.lights.of_sphere(i).map_or(-1, |j| j as i32);
+            PrimRecord::sphere(
+                spheres.centre(i),
+                self.inv_radius[i],
+                self.sphere_err[i],
+                light,
+                self.desc.spheres[i].material as i32,
+            )
+        });
+        let planes = (0..planes.len()).map(|j| {
+            PrimRecord::plane(
+                planes.point(j),
+                planes.normal(j),
+                self.desc.planes[j].material as i32,
+            )
+        });
+        spheres.chain(planes).collect()
     }
 
     /// The emitting spheres, as the lights see them.

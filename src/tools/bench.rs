@@ -5,7 +5,7 @@
 use std::time::Instant;
 
 use glam::Vec3;
-use neumann_kernels::{Geometry, Hit, Ray, RayBatch, wide::f32x8};
+use neumann_kernels::{Geometry, Hit8, LANES, Ray, Ray8, RayBatch, wide::f32x8};
 use rayon::prelude::*;
 
 use crate::rng::Rng;
@@ -135,10 +135,13 @@ pub fn rays(kind: RayKind, kernel: Kernel, n: usize, seed: u64) -> Vec<RayBatch>
         .collect()
 }
 
-/// Output of one pass: hits for closest, blocked bits for any.
+/// Output of one pass: a packet of hits (closest) or a byte of blocked bits (any) per
+/// packet of each batch.
 pub struct Output {
-    pub hits: Vec<Vec<Hit>>,
-    pub blocked: Vec<Vec<bool>>,
+    pub hits: Vec<Vec<Hit8>>,
+    pub blocked: Vec<Vec<u8>>,
+    /// Rays in each batch.
+    lens: Vec<usize>,
 }
 
 impl Output {
@@ -146,10 +149,28 @@ impl Output {
         Output {
             hits: batches
                 .iter()
-                .map(|b| vec![Hit::none(0.0); b.len()])
+                .map(|b| vec![Hit8::none(&Ray8::EMPTY); b.num_packets()])
                 .collect(),
-            blocked: batches.iter().map(|b| vec![false; b.len()]).collect(),
+            blocked: batches.iter().map(|b| vec![0; b.num_packets()]).collect(),
+            lens: batches.iter().map(RayBatch::len).collect(),
         }
+    }
+}
+
+impl Output {
+    /// Rays that hit something (closest) or are blocked (any).
+    fn count(&self, kernel: Kernel) -> usize {
+        let mut n = 0;
+        for (batch, &len) in self.lens.iter().enumerate() {
+            for i in 0..len {
+                let (k, l) = (i / LANES, i % LANES);
+                n += match kernel {
+                    Kernel::Closest => self.hits[batch][k].lane(l).is_hit() as usize,
+                    Kernel::Any => (self.blocked[batch][k] >> l & 1) as usize,
+                };
+            }
+        }
+        n
     }
 }
 
@@ -194,12 +215,15 @@ pub fn pass(tracer: &dyn Tracer, kernel: Kernel, batches: &[RayBatch], out: &mut
 pub fn timed_passes(tracer: &dyn Tracer, kernel: Kernel, batches: &[RayBatch], reps: usize) {
     let n = batches.len();
     (0..n * reps).into_par_iter().for_each_init(
-        || (vec![Hit::none(0.0); BATCH], vec![false; BATCH]),
+        || {
+            let packets = BATCH.div_ceil(LANES);
+            (vec![Hit8::none(&Ray8::EMPTY); packets], vec![0u8; packets])
+        },
         |(hits, blocked), i| {
             let b = &batches[i % n];
             match kernel {
-                Kernel::Closest => tracer.intersect(b, &mut hits[..b.len()]),
-                Kernel::Any => tracer.occluded(b, &mut blocked[..b.len()]),
+                Kernel::Closest => tracer.intersect(b, hits),
+                Kernel::Any => tracer.occluded(b, blocked),
             }
         },
     );
@@ -208,14 +232,28 @@ pub fn timed_passes(tracer: &dyn Tracer, kernel: Kernel, batches: &[RayBatch], r
 /// Whether two outputs agree: same primitive and bit-identical `t` for every closest hit,
 /// the same bit for every occlusion query.
 pub fn agree(kernel: Kernel, a: &Output, b: &Output) -> bool {
+    let rays = |o: &Output, f: fn(&Hit8, u8, usize) -> (u32, u32)| -> Vec<(u32, u32)> {
+        let mut v = Vec::new();
+        for (batch, &len) in o.lens.iter().enumerate() {
+            for i in 0..len {
+                let (k, l) = (i / LANES, i % LANES);
+                v.push(f(&o.hits[batch][k], o.blocked[batch][k], l));
+            }
+        }
+        v
+    };
     match kernel {
-        Kernel::Closest => a
-            .hits
-            .iter()
-            .flatten()
-            .zip(b.hits.iter().flatten())
-            .all(|(x, y)| x.prim == y.prim && x.t.to_bits() == y.t.to_bits()),
-        Kernel::Any => a.blocked == b.blocked,
+        Kernel::Closest => {
+            let hit = |h: &Hit8, _: u8, l: usize| {
+                let x = h.lane(l);
+                (x.prim, x.t.to_bits())
+            };
+            rays(a, hit) == rays(b, hit)
+        }
+        Kernel::Any => {
+            let bit = |_: &Hit8, b: u8, l: usize| ((b >> l & 1) as u32, 0);
+            rays(a, bit) == rays(b, bit)
+        }
     }
 }
 
@@ -282,11 +320,7 @@ pub fn measure(
         }
     });
     let ok = agree(kernel, &outs[0], &outs[1]) && agree(kernel, &outs[0], &outs[2]);
-    let hit_fraction = match kernel {
-        Kernel::Closest => outs[0].hits.iter().flatten().filter(|h| h.is_hit()).count(),
-        Kernel::Any => outs[0].blocked.iter().flatten().filter(|&&b| b).count(),
-    } as f64
-        / n as f64;
+    let hit_fraction = outs[0].count(kernel) as f64 / n as f64;
     // Repeat passes so that one timed sample lasts at least ~20 ms.
     let reps: Vec<usize> = first
         .iter()

@@ -1,0 +1,257 @@
+//! Choosing and sampling sphere lights in lanes, and the density of a sample: in f64
+//! throughout, since a radius-600 light 600 away and a radius-1e-3 light 100 away both
+//! need it. The divisions and square roots of a sample form one dependent chain, so the
+//! construction keeps it short: squared distances where they do, and the direction taken
+//! from the sampled cone angle rather than by normalising the point's offset.
+
+use std::f64::consts::{PI, TAU};
+
+use super::{Lights, SELECT_UNITS, SphereLight};
+use crate::lanes::{
+    D, F, I, Int, Lanes, M, Mask, Real, V, V3, VD, lanes, lanes64, math, narrow3, widen3,
+};
+use crate::offset::{PointErrs, bound};
+use crate::warp::one_minus_cos_cone;
+
+/// A sampled point on each lane's light.
+#[derive(Clone, Copy, Debug)]
+pub struct LightPoint<L: Lanes> {
+    /// The point on the light and the light's outward normal there.
+    pub point: V<L>,
+    pub normal: V<L>,
+    /// Unit direction from the shading point to `point`.
+    pub wi: V<L>,
+    /// Density per steradian at the shading point, light selection included.
+    pub pdf: F<L>,
+    pub emission: V<L>,
+    /// Lanes that have a sample: the shading point is not on the light, and the sample
+    /// did not degenerate.
+    pub ok: M<L>,
+}
+
+/// One field of each lane's light: broadcast when all lanes share one light (always, with
+/// one light in the scene), else gathered lane by lane.
+#[inline(always)]
+fn field64<L: Lanes>(lights: &Lights, j: I<L>, f: impl Fn(&SphereLight) -> f64) -> D<L> {
+    let j0 = j.lane(0);
+    if (1..L::N).all(|l| j.lane(l) == j0) {
+        return D::<L>::splat(f(lights.get(j0 as usize)));
+    }
+    lanes64::<L>(|l| f(lights.get(j.lane(l) as usize)))
+}
+
+#[inline(always)]
+fn field32<L: Lanes>(lights: &Lights, j: I<L>, f: impl Fn(&SphereLight) -> f32) -> F<L> {
+    let j0 = j.lane(0);
+    if (1..L::N).all(|l| j.lane(l) == j0) {
+        return F::<L>::splat(f(lights.get(j0 as usize)));
+    }
+    lanes::<L>(|l| f(lights.get(j.lane(l) as usize)))
+}
+
+/// Each lane's light's centre.
+#[inline(always)]
+fn centre<L: Lanes>(lights: &Lights, j: I<L>) -> VD<L> {
+    V3::new(
+        field64::<L>(lights, j, |l| l.centre.x),
+        field64::<L>(lights, j, |l| l.centre.y),
+        field64::<L>(lights, j, |l| l.centre.z),
+    )
+}
+
+/// Each lane's light's emitted radiance.
+#[inline(always)]
+pub(crate) fn emission<L: Lanes>(lights: &Lights, j: I<L>) -> V<L> {
+    V3::new(
+        field32::<L>(lights, j, |l| l.emission.x),
+        field32::<L>(lights, j, |l| l.emission.y),
+        field32::<L>(lights, j, |l| l.emission.z),
+    )
+}
+
+impl Lights {
+    /// The offset bounds of points `y` on each lane's light `j` (for ending shadow rays
+    /// before them).
+    #[inline(always)]
+    pub fn point_errs<L: Lanes>(&self, j: I<L>, y: V<L>) -> F<L> {
+        bound::<L>(&PointErrs::gather(|l| &self.get(j.lane(l) as usize).err), y)
+    }
+
+    /// A light for each lane, with probability `pmf`, exactly for `u` a multiple of 2⁻²⁴ in
+    /// [0, 1) (as the random streams draw).
+    #[inline(always)]
+    pub fn choose<L: Lanes>(&self, u: F<L>) -> I<L> {
+        if self.list.len() == 1 {
+            return I::<L>::splat(0);
+        }
+        I::<L>::from_fn(|l| {
+            let k = (u.lane(l) * SELECT_UNITS as f32) as u32;
+            let j = self.cdf.partition_point(|&c| c <= k);
+            j.min(self.list.len() - 1) as i32
+        })
+    }
+
+    /// Samples light `j` of each lane as seen from `x`: uniformly in the cone the sphere
+    /// subtends from outside it (pbrt's construction, the point built from the sampled cone
+    /// angle), uniformly over its area from inside. A point never samples the light it
+    /// lies on.
+    #[inline(always)]
+    pub fn sample<L: Lanes>(&self, j: I<L>, x: V<L>, u: [F<L>; 2]) -> LightPoint<L> {
+        let c = centre::<L>(self, j);
+        let r = field64::<L>(self, j, |l| l.radius);
+        let inv_r = field64::<L>(self, j, |l| l.inv_radius);
+        let x64 = widen3::<L>(x);
+        let to_c = c - x64;
+        let dc2 = to_c.length_squared();
+        let dc = dc2.sqrt();
+        let on_surface = ((dc - r) * inv_r).abs().lt(D::<L>::splat(1e-5));
+        let u0 = L::widen(u[0]);
+        let (sp, cp) = math::sin_cos(F::<L>::splat(std::f32::consts::TAU) * u[1]);
+        let (sp, cp) = (L::widen(sp), L::widen(cp));
+        let outside = dc.gt(r);
+        let mut s = Cone::<L>::default();
+        if outside.any() {
+            s = cone::<L>(ConeIn {
+                c,
+                r,
+                inv_r,
+                to_c,
+                dc,
+                dc2,
+                u0,
+                sp,
+                cp,
+            });
+        }
+        let inside = !outside;
+        if inside.any() {
+            let a = area::<L>(c, r, x64, u0, sp, cp);
+            s = Cone {
+                point: V3::select(inside, a.point, s.point),
+                normal: V3::select(inside, a.normal, s.normal),
+                wi: V3::select(inside, a.wi, s.wi),
+                pdf_w: D::<L>::select(inside, a.pdf_w, s.pdf_w),
+                ok: (inside & a.ok) | (outside & s.ok),
+            };
+        }
+        let ok = s.ok
+            & !on_surface
+            & s.wi.is_finite()
+            & s.pdf_w.is_finite()
+            & s.pdf_w.gt(D::<L>::zero());
+        let pmf = L::widen(field32::<L>(self, j, |l| l.pmf));
+        LightPoint {
+            point: narrow3::<L>(s.point),
+            normal: narrow3::<L>(s.normal),
+            wi: narrow3::<L>(s.wi),
+            pdf: L::narrow(s.pdf_w * pmf),
+            emission: emission::<L>(self, j),
+            ok: L::mask_to_f(ok),
+        }
+    }
+
+    /// Density per steradian (selection included) with which sampling light `j` from `x`
+    /// produces the point `y` on it: the value [`Lights::sample`] reports for it.
+    #[inline(always)]
+    pub fn pdf<L: Lanes>(&self, j: I<L>, x: V<L>, y: V<L>) -> F<L> {
+        let c = centre::<L>(self, j);
+        let r = field64::<L>(self, j, |l| l.radius);
+        let x64 = widen3::<L>(x);
+        let dc2 = (c - x64).length_squared();
+        let dc = dc2.sqrt();
+        let zero = D::<L>::zero();
+        let on_surface = ((dc - r).abs() / r).lt(D::<L>::splat(1e-5));
+        let outside = dc.gt(r);
+        let mut pdf_w = zero;
+        if outside.any() {
+            let cone = D::<L>::one() / (D::<L>::splat(TAU) * one_minus_cos_cone(r * r, dc2));
+            pdf_w = D::<L>::select(outside, cone, pdf_w);
+        }
+        let inside = !outside;
+        if inside.any() {
+            let y64 = widen3::<L>(y);
+            let n = (y64 - c) / r;
+            let d = y64 - x64;
+            let dist2 = d.length_squared();
+            let cos_l = n.dot(d).abs() / dist2.sqrt();
+            let area = dist2 / (cos_l * D::<L>::splat(4.0 * PI) * r * r);
+            let area = D::<L>::select(cos_l.gt(zero), area, zero);
+            pdf_w = D::<L>::select(inside, area, pdf_w);
+        }
+        let pdf_w = D::<L>::select(on_surface, zero, pdf_w);
+        L::narrow(pdf_w * L::widen(field32::<L>(self, j, |l| l.pmf)))
+    }
+}
+
+/// A sample before it is narrowed to f32.
+#[derive(Clone, Copy, Debug, Default)]
+struct Cone<L: Lanes> {
+    point: VD<L>,
+    normal: VD<L>,
+    wi: VD<L>,
+    pdf_w: D<L>,
+    ok: L::MD,
+}
+
+/// What the cone construction reads.
+struct ConeIn<L: Lanes> {
+    c: VD<L>,
+    r: D<L>,
+    inv_r: D<L>,
+    to_c: VD<L>,
+    dc: D<L>,
+    dc2: D<L>,
+    u0: D<L>,
+    sp: D<L>,
+    cp: D<L>,
+}
+
+/// Uniform in the cone: `1 - cos θ` uniform in [0, 1 - cos θmax].
+#[inline(always)]
+fn cone<L: Lanes>(k: ConeIn<L>) -> Cone<L> {
+    let (one, zero) = (D::<L>::one(), D::<L>::zero());
+    let w = k.to_c * (one / k.dc);
+    let (t, b) = w.any_orthonormal_pair();
+    let omc = one_minus_cos_cone(k.r * k.r, k.dc2);
+    let one_minus_cos = k.u0 * omc;
+    let cos_t = one - one_minus_cos;
+    let sin2_t = (one_minus_cos * (D::<L>::splat(2.0) - one_minus_cos)).max(zero);
+    // The angle α at the centre between -w and the sampled point, in the form of pbrt-v4
+    // that stays accurate for tiny lights (no dc² - ds² cancellation).
+    let dc_r = k.dc * k.inv_r; // 1 / sin θmax
+    let cos_a = sin2_t * dc_r + cos_t * (one - sin2_t * dc_r * dc_r).max(zero).sqrt();
+    let cos_a = D::<L>::select(cos_a.lt(-one), -one, cos_a);
+    let cos_a = D::<L>::select(cos_a.gt(one), one, cos_a);
+    let sin_a = (one - cos_a * cos_a).max(zero).sqrt();
+    let n = t * (sin_a * k.cp) + b * (sin_a * k.sp) - w * cos_a;
+    // The point lies at angle θ from w, at the same azimuth as n.
+    let wi = w * cos_t + (t * k.cp + b * k.sp) * sin2_t.sqrt();
+    Cone {
+        point: k.c + n * k.r,
+        normal: n,
+        wi,
+        pdf_w: one / (D::<L>::splat(TAU) * omc),
+        ok: L::MD::from_bool(true),
+    }
+}
+
+/// Uniform over the sphere's area, from a point inside it.
+#[inline(always)]
+fn area<L: Lanes>(c: VD<L>, r: D<L>, x: VD<L>, u0: D<L>, sp: D<L>, cp: D<L>) -> Cone<L> {
+    let (one, zero) = (D::<L>::one(), D::<L>::zero());
+    let z = one - D::<L>::splat(2.0) * u0;
+    let s = (one - z * z).max(zero).sqrt();
+    let n = V3::new(s * cp, s * sp, z);
+    let p = c + n * r;
+    let d = p - x;
+    let dist2 = d.length_squared();
+    let inv_dist = one / dist2.sqrt();
+    let cos_l = n.dot(d).abs() * inv_dist;
+    Cone {
+        point: p,
+        normal: n,
+        wi: d * inv_dist,
+        pdf_w: dist2 / (cos_l * D::<L>::splat(4.0 * PI) * r * r),
+        ok: cos_l.gt(zero),
+    }
+}
