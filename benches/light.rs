@@ -1,16 +1,27 @@
 //! Criterion benchmark of next-event light sampling: cornell.toml's lamp sampled from 4096
-//! random points in the box, one at a time ([`Lights::sample_one`], the scalar backend's
-//! way) and eight at a time in SIMD lanes ([`Lights::sample8`], the packet backend's), through
-//! [`Lights::sample_each`] as both integrators call it. `cargo bench --bench light`.
+//! random points in the box, by the one shading code at width one (the reference
+//! integrators' way) and at width eight (the wavefront's). `cargo bench --bench light`.
 
 use std::hint::black_box;
 use std::path::Path;
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
-use glam::Vec3;
+use neumann::lanes::{F, I, Int, Lanes, V, W1, W8, lanes};
 use neumann::light::Lights;
 use neumann::rng::Rng;
 use neumann::scene::Scene;
+
+/// Samples the light from every point, `L::N` at a time; returns a checksum.
+fn sample_all<L: Lanes>(lights: &Lights, points: &[[f32; 5]]) -> f32 {
+    let mut sum = F::<L>::default();
+    for chunk in points.chunks(L::N) {
+        let q = |k: usize| move |l: usize| chunk[l.min(chunk.len() - 1)][k];
+        let x: V<L> = neumann::lanes::V3::new(lanes::<L>(q(0)), lanes::<L>(q(1)), lanes::<L>(q(2)));
+        let s = lights.sample::<L>(I::<L>::splat(0), x, [lanes::<L>(q(3)), lanes::<L>(q(4))]);
+        sum += s.pdf;
+    }
+    (0..L::N).map(|l| neumann::lanes::Real::lane(sum, l)).sum()
+}
 
 fn light_sampling(c: &mut Criterion) {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/cornell.toml");
@@ -18,27 +29,25 @@ fn light_sampling(c: &mut Criterion) {
     let lights: &Lights = scene.lights();
     let mut rng = Rng::stream(1, 2, 3);
     let n = 4096;
-    let queries: Vec<(usize, Vec3, [f32; 2])> = (0..n)
+    let points: Vec<[f32; 5]> = (0..n)
         .map(|_| {
-            let x = Vec3::new(
+            [
                 rng.f32() * 2.0 - 1.0,
                 rng.f32() * 1.6,
                 rng.f32() * 2.0 - 1.0,
-            );
-            (lights.choose_one(rng.f32()), x, [rng.f32(), rng.f32()])
+                rng.f32(),
+                rng.f32(),
+            ]
         })
         .collect();
     let mut g = c.benchmark_group("light/sample");
     g.throughput(Throughput::Elements(n as u64));
-    let (mut out, mut valid) = (Vec::new(), Vec::new());
-    for (name, lanes) in [("one_at_a_time", false), ("eight_lanes", true)] {
-        g.bench_function(BenchmarkId::from_parameter(name), |b| {
-            b.iter(|| {
-                lights.sample_each(n, lanes, |k| queries[k], &mut out, &mut valid);
-                black_box((&out, &valid));
-            })
-        });
-    }
+    g.bench_function(BenchmarkId::from_parameter("one_lane"), |b| {
+        b.iter(|| black_box(sample_all::<W1>(lights, black_box(&points))))
+    });
+    g.bench_function(BenchmarkId::from_parameter("eight_lanes"), |b| {
+        b.iter(|| black_box(sample_all::<W8>(lights, black_box(&points))))
+    });
     g.finish();
 }
 

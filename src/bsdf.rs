@@ -79,7 +79,7 @@ impl MaterialParams {
 }
 
 /// Each lane's material.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, Default)]
 pub struct Bsdf<L: Lanes> {
     pub diffuse: M<L>,
     pub glossy: M<L>,
@@ -189,7 +189,7 @@ impl<L: Lanes> Bsdf<L> {
 
     /// The Gaussian lobe's density per steradian at angle `theta` from its axis.
     #[inline(always)]
-    fn lobe_density(&self, theta: F<L>) -> F<L> {
+    pub(crate) fn lobe_density(&self, theta: F<L>) -> F<L> {
         math::exp_neg(-theta * theta * self.inv_2s2) * self.norm
     }
 
@@ -243,6 +243,29 @@ impl<L: Lanes> Bsdf<L> {
         let nonzero = ne(e.f.x) | ne(e.f.y) | ne(e.f.z);
         e.ok = e.ok & nonzero;
         e
+    }
+
+    /// The density per steradian with which [`Bsdf::sample`] draws `wi` for `wo` (non-delta
+    /// materials; 0 for delta ones).
+    #[inline(always)]
+    pub fn pdf(&self, wo: V<L>, wi: V<L>, n: V<L>, sampling: Sampling) -> F<L> {
+        let zero = F::<L>::zero();
+        let (nf, _) = facing::<L>(wo, n);
+        let cos_i = wi.dot(nf);
+        match sampling {
+            Sampling::Uniform => {
+                let m = (self.diffuse | self.glossy) & cos_i.gt(zero);
+                F::<L>::select(m, c::<L>(UNIFORM_HEMISPHERE_PDF), zero)
+            }
+            Sampling::Importance => {
+                let mut p = F::<L>::select(self.diffuse, cos_i.max(zero) * c::<L>(INV_PI), zero);
+                if self.glossy.any() {
+                    let k = self.lobe_density(angle_between::<L>(wi, reflect::<L>(wo, nf)));
+                    p = F::<L>::select(self.glossy, k, p);
+                }
+                p
+            }
+        }
     }
 
     /// Draws `wi` for `wo` in the lanes of `live`, each lane from its own stream; `ok` is
@@ -347,7 +370,7 @@ impl<L: Lanes> Bsdf<L> {
     /// `sin θ / θ`, which leaves θ with density `∝ exp(-θ²/2σ²) sin θ`. Lanes draw until
     /// they accept (three numbers a try); `found` is clear in lanes that gave up.
     #[inline(always)]
-    fn lobe_direction(&self, rng: &mut LaneRng<L>, m: M<L>) -> (V<L>, M<L>) {
+    pub(crate) fn lobe_direction(&self, rng: &mut LaneRng<L>, m: M<L>) -> (V<L>, M<L>) {
         let mut pending = m;
         let mut dir = V3::zero();
         for _ in 0..MAX_TRIES {
@@ -448,10 +471,4 @@ pub fn fresnel<L: Lanes>(cos_i: F<L>, cos_t: F<L>, eta_i: F<L>, eta_t: F<L>) -> 
     let rs = (eta_i * cos_i - eta_t * cos_t) / (eta_i * cos_i + eta_t * cos_t);
     let rp = (eta_t * cos_i - eta_i * cos_t) / (eta_t * cos_i + eta_i * cos_t);
     c::<L>(0.5) * (rs * rs + rp * rp)
-}
-
-/// The material ids of primitives `ids` (`-1` for no primitive is not allowed).
-#[inline(always)]
-pub fn material_ids<L: Lanes>(prim_material: &[i32], ids: I<L>) -> I<L> {
-    I::<L>::from_fn(|l| prim_material[ids.lane(l) as usize])
 }

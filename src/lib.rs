@@ -21,7 +21,6 @@ pub mod num;
 pub mod offset;
 pub mod render;
 pub mod rng;
-pub mod sampling;
 pub mod scene;
 pub mod spawn;
 pub mod tools;

@@ -56,17 +56,6 @@ impl PointErr {
             k1: r,
         }
     }
-
-    /// The offset bound of point `y` on the sphere.
-    #[inline]
-    pub fn at(&self, y: Vec3) -> f32 {
-        let scale = if self.surface_anchor {
-            max_abs(y) + max_abs(y - self.anchor)
-        } else {
-            max_abs(y) + self.k0 + self.k1
-        };
-        OFFSET_EPS * scale
-    }
 }
 
 /// The offset bounds of points `y` in lanes, each on a sphere with bound constants `e`

@@ -11,7 +11,7 @@ use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
 use crate::film::{Film, FilmBand};
-use crate::integrator::bdpt::BdptConfig;
+use crate::integrator::bdpt::{self, BdptConfig};
 use crate::integrator::mis::MisMode;
 use crate::integrator::pt::{self, PtConfig};
 use crate::integrator::{Method, RayCounts, Tile, TileJob, TileSamples};
@@ -487,7 +487,12 @@ impl Pass<'_> {
         match (self.job.method, wavefront) {
             (Method::Pt, false) => pt::reference::render_tile(&job, &self.job.pt, out),
             (Method::Pt, true) => pt::wavefront::render_tile(&job, &self.job.pt, out),
-            (Method::Lt | Method::Bdpt, _) => todo!("bdpt {:?}", self.bdpt),
+            (Method::Lt | Method::Bdpt, false) => {
+                bdpt::reference::render_tile(&job, &self.bdpt, out)
+            }
+            (Method::Lt | Method::Bdpt, true) => {
+                bdpt::wavefront::render_tile(&job, &self.bdpt, out)
+            }
         }
         .is_some()
     }

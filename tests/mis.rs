@@ -6,7 +6,8 @@
 #![allow(clippy::needless_range_loop)]
 
 use glam::{DVec3, Vec3};
-use neumann::integrator::mis::{self, MisMode, SubpathMis};
+use neumann::integrator::mis::{self, EmitterHit, End, MisMode, NextEvent, SubpathMis};
+use neumann::lanes::W1;
 use neumann::light::{LightDesc, Lights};
 use neumann::material::{GaussianLobe, Material, Sampling};
 use neumann::rng::Rng;
@@ -145,6 +146,10 @@ fn emission_pdf_w(s: &Setup, toward: usize) -> f32 {
     s.lights.get(0).pmf * area * cosv(p, k, toward) / solid
 }
 
+fn light_pdf(s: &Setup, x: Vec3, y: Vec3) -> f32 {
+    s.lights.pdf::<W1>(0, x.into(), y.into())
+}
+
 fn area_pdf(s: &Setup) -> f32 {
     let l = s.lights.get(0);
     s.lights.get(0).pmf / (4.0 * std::f32::consts::PI * (l.radius * l.radius) as f32)
@@ -178,7 +183,7 @@ fn strategy_pdf(st: &Setup, s: usize, t: usize) -> f64 {
     }
     if s == 1 && t >= 2 {
         // Next-event estimation from x_{t-1} picks x_k.
-        let nee = st.lights.pdf_one(0, p.x[k - 1], p.x[k]) as f64 * cosv(p, k, k - 1) as f64
+        let nee = light_pdf(st, p.x[k - 1], p.x[k]) as f64 * cosv(p, k, k - 1) as f64
             / d2(p, k - 1, k) as f64;
         return pdf * nee;
     }
@@ -210,8 +215,8 @@ fn recursive_weights(st: &Setup, mode: MisMode) -> Vec<f64> {
     let p = &st.path;
     let k = p.x.len() - 1;
     // Camera subpath states at x1 .. x_{k}.
-    let mut cam = vec![SubpathMis::default(); k + 1];
-    let mut c = SubpathMis::camera(mode, cam_pdf_w(dir(p.x[0], p.x[1]).dot(st.forward)));
+    let mut cam = vec![SubpathMis::<W1>::default(); k + 1];
+    let mut c = SubpathMis::<W1>::camera(mode, cam_pdf_w(dir(p.x[0], p.x[1]).dot(st.forward)));
     for i in 1..=k {
         c.hit(mode, d2(p, i - 1, i), cosv(p, i, i - 1));
         cam[i] = c;
@@ -220,22 +225,20 @@ fn recursive_weights(st: &Setup, mode: MisMode) -> Vec<f64> {
             c.scatter(
                 mode,
                 cosv(p, i, i + 1),
-                bsdf_pdf(p, i, i - 1, i + 1),
-                bsdf_pdf(p, i, i + 1, i - 1),
+                (bsdf_pdf(p, i, i - 1, i + 1), bsdf_pdf(p, i, i + 1, i - 1)),
                 delta,
             );
         }
     }
     // Light subpath states at x_{k-1} .. x1.
-    let mut light = vec![SubpathMis::default(); k + 1];
+    let mut light = vec![SubpathMis::<W1>::default(); k + 1];
     if k >= 2 {
-        let nee = st.lights.pdf_one(0, p.x[k - 1], p.x[k]);
-        let mut l = SubpathMis::light_first_hit(
+        let nee = light_pdf(st, p.x[k - 1], p.x[k]);
+        let mut l = SubpathMis::<W1>::light_first_hit(
             mode,
             nee,
             emission_pdf_w(st, k - 1),
-            cosv(p, k, k - 1),
-            cosv(p, k - 1, k),
+            [cosv(p, k, k - 1), cosv(p, k - 1, k)],
         );
         light[k - 1] = l;
         for i in (1..k - 1).rev() {
@@ -244,8 +247,7 @@ fn recursive_weights(st: &Setup, mode: MisMode) -> Vec<f64> {
             l.scatter(
                 mode,
                 cosv(p, j, i),
-                bsdf_pdf(p, j, j + 1, i),
-                bsdf_pdf(p, j, i, j + 1),
+                (bsdf_pdf(p, j, j + 1, i), bsdf_pdf(p, j, i, j + 1)),
                 delta,
             );
             l.hit(mode, d2(p, j, i), cosv(p, i, j));
@@ -257,45 +259,50 @@ fn recursive_weights(st: &Setup, mode: MisMode) -> Vec<f64> {
         let t = k + 1 - s;
         w[s] = if s == 0 {
             let direct = k == 1;
-            mis::weight_emitter_hit(
-                mode,
-                &cam[k],
+            let hit = EmitterHit::<W1> {
                 direct,
-                area_pdf(st),
-                if direct {
+                area_pdf: area_pdf(st),
+                nee_pdf_w: if direct {
                     0.0
                 } else {
-                    st.lights.pdf_one(0, p.x[k - 1], p.x[k])
+                    light_pdf(st, p.x[k - 1], p.x[k])
                 },
-                cosv(p, k, k - 1),
-                d2(p, k - 1, k),
-                emission_pdf_w(st, k - 1),
-            ) as f64
+                cos_light: cosv(p, k, k - 1),
+                dist2: d2(p, k - 1, k),
+                emission_pdf_w: emission_pdf_w(st, k - 1),
+            };
+            mis::weight_emitter_hit(mode, &cam[k], &hit) as f64
         } else if s == 1 && t >= 2 {
             let z = k - 1;
             if is_delta(&p.m[z]) {
                 0.0
             } else {
-                mis::weight_nee(
-                    mode,
-                    &cam[z],
-                    st.lights.pdf_one(0, p.x[z], p.x[k]),
-                    bsdf_pdf(p, z, z - 1, k),
-                    bsdf_pdf(p, z, k, z - 1),
-                    emission_pdf_w(st, z),
-                    cosv(p, z, k),
-                    cosv(p, k, z),
-                ) as f64
+                let nee = NextEvent::<W1> {
+                    nee_pdf_w: light_pdf(st, p.x[z], p.x[k]),
+                    bsdf: End {
+                        fwd: bsdf_pdf(p, z, z - 1, k),
+                        rev: bsdf_pdf(p, z, k, z - 1),
+                        cos: cosv(p, z, k),
+                    },
+                    emission_pdf_w: emission_pdf_w(st, z),
+                    cos_light: cosv(p, k, z),
+                };
+                mis::weight_nee(mode, &cam[z], &nee) as f64
             }
         } else if t == 1 {
             let cw = cam_pdf_w(dir(p.x[0], p.x[1]).dot(st.forward));
             let (c1, dd) = (cosv(p, 1, 0), d2(p, 0, 1));
             if s == 1 {
-                mis::weight_light_point_to_camera(mode, cw, c1, dd, area_pdf(st)) as f64
+                mis::weight_light_point_to_camera::<W1>(mode, cw, c1, dd, area_pdf(st)) as f64
             } else if is_delta(&p.m[1]) {
                 0.0
             } else {
-                mis::weight_to_camera(mode, &light[1], cw, c1, dd, bsdf_pdf(p, 1, 0, 2)) as f64
+                let y = End {
+                    fwd: 0.0,
+                    rev: bsdf_pdf(p, 1, 0, 2),
+                    cos: c1,
+                };
+                mis::weight_to_camera(mode, &light[1], cw, &y, dd) as f64
             }
         } else {
             // Join camera vertex z = x_{t-1} and light vertex y = x_t.
@@ -303,18 +310,17 @@ fn recursive_weights(st: &Setup, mode: MisMode) -> Vec<f64> {
             if is_delta(&p.m[z]) || is_delta(&p.m[y]) {
                 0.0
             } else {
-                mis::weight_connect(
-                    mode,
-                    &cam[z],
-                    &light[y],
-                    bsdf_pdf(p, z, z - 1, y),
-                    bsdf_pdf(p, z, y, z - 1),
-                    bsdf_pdf(p, y, y + 1, z),
-                    bsdf_pdf(p, y, z, y + 1),
-                    cosv(p, z, y),
-                    cosv(p, y, z),
-                    d2(p, z, y),
-                ) as f64
+                let ze = End {
+                    fwd: bsdf_pdf(p, z, z - 1, y),
+                    rev: bsdf_pdf(p, z, y, z - 1),
+                    cos: cosv(p, z, y),
+                };
+                let ye = End {
+                    fwd: bsdf_pdf(p, y, y + 1, z),
+                    rev: bsdf_pdf(p, y, z, y + 1),
+                    cos: cosv(p, y, z),
+                };
+                mis::weight_connect(mode, (&cam[z], &ze), (&light[y], &ye), d2(p, z, y)) as f64
             }
         };
     }

@@ -7,10 +7,38 @@ use std::f64::consts::{PI, TAU};
 
 use common::{chi2, chi2_z};
 use glam::{DVec3, Vec3};
+use neumann::lanes::W1;
 use neumann::light::{LightDesc, Lights};
 use neumann::material::{GaussianLobe, Material, Sampling, Transport, fresnel};
 use neumann::rng::Rng;
-use neumann::sampling::{angle_between, reflect, to_world};
+use neumann::warp;
+
+fn angle_between(a: Vec3, b: Vec3) -> f32 {
+    warp::angle_between::<W1>(a.into(), b.into())
+}
+
+fn reflect(w: Vec3, n: Vec3) -> Vec3 {
+    warp::reflect::<W1>(w.into(), n.into()).into()
+}
+
+fn to_world(local: Vec3, n: Vec3) -> Vec3 {
+    warp::to_world::<W1>(local.into(), n.into()).into()
+}
+
+fn uniform_sphere(u: [f32; 2]) -> Vec3 {
+    warp::uniform_sphere::<W1>(u).into()
+}
+
+/// Light 0 sampled from `x` with numbers `u`: the point and the direction toward it, and
+/// its density.
+fn light_sample(lights: &Lights, x: Vec3, u: [f32; 2]) -> Option<(Vec3, Vec3, f32)> {
+    let s = lights.sample::<W1>(0, x.into(), u);
+    s.ok.then(|| (s.point.into(), s.wi.into(), s.pdf))
+}
+
+fn light_pdf(lights: &Lights, x: Vec3, y: Vec3) -> f32 {
+    lights.pdf::<W1>(0, x.into(), y.into())
+}
 
 /// Bins directions by (cos θ, φ) in the frame of `axis`, `nt × np` bins over
 /// cos θ ∈ [zmin, 1] (directions below go to an "elsewhere" bin), and compares with
@@ -375,14 +403,13 @@ fn sphere_light_sampling_fits_from_outside_and_inside() {
             // From outside, directions must be uniform in the cone the light subtends:
             // u = (1 - cos θ)/(1 - cos θmax) and φ uniform. θ comes from the accurate
             // small-angle formula, since the cone of a tiny light is ~1e-3 rad wide.
-            let omc =
-                neumann::sampling::one_minus_cos_cone(r * r, (c - x.as_dvec3()).length_squared());
+            let omc = warp::one_minus_cos_cone(r * r, (c - x.as_dvec3()).length_squared());
             let (nu, np) = (20usize, 16usize);
             let mut counts = vec![0u64; nu * np];
             let (t, b) = axis.any_orthonormal_pair();
             let mut rng = Rng::seeded(31);
             for _ in 0..N {
-                let w = lights.sample_one(0, x, [rng.f32(), rng.f32()]).unwrap().wi;
+                let w = light_sample(&lights, x, [rng.f32(), rng.f32()]).unwrap().1;
                 let theta = angle_between(w, axis) as f64;
                 let u = 2.0 * (theta / 2.0).sin().powi(2) / omc;
                 assert!(u <= 1.0 + 1e-3, "outside the cone: u = {u}");
@@ -400,11 +427,7 @@ fn sphere_light_sampling_fits_from_outside_and_inside() {
                 N,
                 30,
                 16,
-                |rng| {
-                    lights
-                        .sample_one(0, x, [rng.f32(), rng.f32()])
-                        .map(|s| s.wi)
-                },
+                |rng| light_sample(&lights, x, [rng.f32(), rng.f32()]).map(|s| s.1),
                 |w| {
                     // Density of direction w: the pdf at the point where w leaves the sphere.
                     let (o, d) = (x.as_dvec3(), w.as_dvec3());
@@ -412,7 +435,7 @@ fn sphere_light_sampling_fits_from_outside_and_inside() {
                     let b = f.dot(d);
                     let disc = b * b - (f.dot(f) - r * r);
                     let t = -b + disc.max(0.0).sqrt();
-                    lights.pdf_one(0, x, (o + d * t).as_vec3()) as f64
+                    light_pdf(&lights, x, (o + d * t).as_vec3()) as f64
                 },
             )
         };
@@ -421,20 +444,16 @@ fn sphere_light_sampling_fits_from_outside_and_inside() {
         // The reported pdf equals pdf() for the sampled point, and the point is on the sphere.
         let mut rng = Rng::seeded(4);
         for _ in 0..1000 {
-            let s = lights.sample_one(0, x, [rng.f32(), rng.f32()]).unwrap();
-            let p = lights.pdf_one(0, x, s.point);
-            assert!((s.pdf - p).abs() <= 1e-3 * p, "{} vs {p}", s.pdf);
-            assert!(((s.point.as_dvec3() - c).length() - r).abs() < 1e-5 * (1.0 + r));
+            let (point, wi, pdf) = light_sample(&lights, x, [rng.f32(), rng.f32()]).unwrap();
+            let p = light_pdf(&lights, x, point);
+            assert!((pdf - p).abs() <= 1e-3 * p, "{pdf} vs {p}");
+            assert!(((point.as_dvec3() - c).length() - r).abs() < 1e-5 * (1.0 + r));
             // wi is the direction to that point (from outside it is built from the sampled
             // cone angle, not from the point), to far less than the cone's width.
-            let to_p = (s.point - x).normalize();
+            let to_p = (point - x).normalize();
             let width = if dc > r { (r / dc).asin() } else { 1.0 };
-            let off = angle_between(to_p, s.wi) as f64;
-            assert!(
-                off < 1e-6 + 1e-3 * width,
-                "wi {} off the point by {off}",
-                s.wi
-            );
+            let off = angle_between(to_p, wi) as f64;
+            assert!(off < 1e-6 + 1e-3 * width, "wi {wi} off the point by {off}");
         }
     }
 }
@@ -565,12 +584,12 @@ fn eval_pdfs_matches_eval_and_pdf_both_ways() {
     for m in &mats {
         for sampling in [Sampling::Importance, Sampling::Uniform] {
             for _ in 0..20_000 {
-                let wo = neumann::sampling::uniform_sphere([rng.f32(), rng.f32()]);
+                let wo = uniform_sphere([rng.f32(), rng.f32()]);
                 // Half the pairs from the lobe, so glossy f is rarely zero.
                 let wi = match m.sample(wo, n, &mut rng, Sampling::Importance, Transport::Radiance)
                 {
                     Some(s) if rng.f32() < 0.5 => s.wi,
-                    _ => neumann::sampling::uniform_sphere([rng.f32(), rng.f32()]),
+                    _ => uniform_sphere([rng.f32(), rng.f32()]),
                 };
                 let f = m.eval(wo, wi, n);
                 match m.eval_pdfs(wo, wi, n, sampling) {
@@ -604,7 +623,7 @@ fn sample_pdfs_match_pdf_both_ways() {
     for m in &mats {
         for sampling in [Sampling::Importance, Sampling::Uniform] {
             for _ in 0..20_000 {
-                let wo = neumann::sampling::uniform_sphere([rng.f32(), rng.f32()]);
+                let wo = uniform_sphere([rng.f32(), rng.f32()]);
                 let Some(s) = m.sample(wo, n, &mut rng, sampling, Transport::Radiance) else {
                     continue;
                 };

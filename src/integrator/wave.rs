@@ -124,11 +124,6 @@ impl<T: Packed> Packets<T> {
         self.len
     }
 
-    #[inline(always)]
-    pub fn is_empty(&self) -> bool {
-        self.len == 0
-    }
-
     /// The packets, the last one possibly partial.
     #[inline(always)]
     pub fn packets(&self) -> &[T] {

@@ -3,6 +3,9 @@
 //! library (as `wide` implements them), over the domains shading needs. Accurate to a few
 //! ulp there (tested against `std`).
 
+// The coefficients are written as published, with more digits than an f32 keeps.
+#![allow(clippy::excessive_precision)]
+
 use super::real::{Bits, Int, Mask, Real};
 
 #[inline(always)]
@@ -216,13 +219,8 @@ mod tests {
         for chunk in xs.chunks(8) {
             let v = f32x8::from_fn(|l| chunk[l % chunk.len()]);
             let got = f8(v);
-            for l in 0..chunk.len() {
-                assert_eq!(
-                    got.lane(l).to_bits(),
-                    f1(chunk[l]).to_bits(),
-                    "x = {}",
-                    chunk[l]
-                );
+            for (l, &x) in chunk.iter().enumerate() {
+                assert_eq!(got.lane(l).to_bits(), f1(x).to_bits(), "x = {x}");
             }
         }
     }

@@ -160,6 +160,3 @@ pub fn lanes64<L: Lanes>(f: impl FnMut(usize) -> f64) -> D<L> {
 pub fn ints<L: Lanes>(f: impl FnMut(usize) -> i32) -> I<L> {
     I::<L>::from_fn(f)
 }
-
-#[cfg(test)]
-pub(crate) mod testing;

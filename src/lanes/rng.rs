@@ -207,7 +207,7 @@ impl<L: Lanes> LaneRng<L> {
 
     /// The next 64-bit word of every stream.
     #[inline(always)]
-    pub fn next(&mut self) -> L::W {
+    pub fn next_word(&mut self) -> L::W {
         let [s0, s1, s2, s3] = self.s;
         let result = s0.wrapping_add(s3).rotl23().wrapping_add(s0);
         let t = s1.shl17();
@@ -223,7 +223,7 @@ impl<L: Lanes> LaneRng<L> {
     /// A uniform number in [0, 1) from every stream (24 random bits).
     #[inline(always)]
     pub fn f32(&mut self) -> F<L> {
-        self.next().unit()
+        self.next_word().unit()
     }
 
     /// A uniform number in [0, 1) from the streams of the lanes in `m`; the others do not
@@ -270,7 +270,7 @@ mod tests {
         for round in 0..10_000u32 {
             // Lane l draws in rounds where bit l of the round number's hash is set.
             let pattern =
-                (round.wrapping_mul(2_654_435_761) >> 7) as u8 | (round % 3 == 0) as u8 * 0xff;
+                (round.wrapping_mul(2_654_435_761) >> 7) as u8 | ((round % 3 == 0) as u8 * 0xff);
             let m = <f32x8 as Mask>::from_bitmask(pattern as u32);
             let got = eight.f32_in(m);
             for l in 0..8 {

@@ -8,12 +8,11 @@
 //!
 //! The scene describes its lights ([`LightDesc`]); this module knows nothing of scenes.
 
-use std::f64::consts::{PI, TAU};
+use std::f64::consts::PI;
 
 use glam::{DVec3, Vec3};
 
 use crate::offset::PointErr;
-use crate::sampling::one_minus_cos_cone;
 mod sample;
 
 pub use self::sample::LightPoint;
@@ -102,19 +101,6 @@ pub struct Lights {
     of_sphere: Vec<u32>,
 }
 
-/// A sampled light point.
-#[derive(Clone, Copy, Debug, Default)]
-pub struct LightSample {
-    /// The point on the light and the light's outward normal there.
-    pub point: Vec3,
-    pub normal: Vec3,
-    /// Unit direction from the shading point to `point`.
-    pub wi: Vec3,
-    /// Density per steradian at the shading point, light selection included.
-    pub pdf: f32,
-    pub emission: Vec3,
-}
-
 pub fn luminance(c: Vec3) -> f32 {
     0.2126 * c.x + 0.7152 * c.y + 0.0722 * c.z
 }
@@ -186,12 +172,6 @@ impl Lights {
         self.list.iter()
     }
 
-    /// The offset bound of a point `y` on light `j` (for ending shadow rays before it).
-    #[inline]
-    pub fn point_err(&self, j: usize, y: Vec3) -> f32 {
-        self.list[j].err.at(y)
-    }
-
     pub fn len(&self) -> usize {
         self.list.len()
     }
@@ -207,109 +187,6 @@ impl Lights {
             Some(&j) if j != u32::MAX => Some(j as usize),
             _ => None,
         }
-    }
-
-    /// Chooses a light with probability `pmf`, exactly for `u` a multiple of 2⁻²⁴ in
-    /// [0, 1) (as [`crate::rng::Rng::f32`] draws).
-    #[inline]
-    pub fn choose_one(&self, u: f32) -> usize {
-        let k = (u * SELECT_UNITS as f32) as u32;
-        self.cdf
-            .partition_point(|&c| c <= k)
-            .min(self.list.len() - 1)
-    }
-
-    /// Samples light `j` as seen from `x`. `None` if `x` lies on the light's surface (a
-    /// point never samples the light it sits on) or the sample degenerates.
-    pub fn sample_one(&self, j: usize, x: Vec3, u: [f32; 2]) -> Option<LightSample> {
-        // f64 throughout (a radius-600 light 600 away and a radius-1e-3 light 100 away both
-        // need it). This runs once per shading point and its divisions and square roots
-        // form one dependent chain, so the construction keeps that chain short: squared
-        // distances where they do, and the direction taken from the sampled cone angle
-        // rather than by normalising the point's offset.
-        let l = &self.list[j];
-        let (c, r, inv_r) = (l.centre, l.radius, l.inv_radius);
-        let x64 = x.as_dvec3();
-        let to_c = c - x64;
-        let dc2 = to_c.length_squared();
-        let dc = dc2.sqrt();
-        if ((dc - r) * inv_r).abs() < 1e-5 {
-            return None; // on the surface
-        }
-        let u0 = u[0] as f64;
-        let (sp, cp) = crate::sampling::sin_cos(std::f32::consts::TAU * u[1]);
-        let (sp, cp) = (sp as f64, cp as f64);
-        let (point, normal, pdf_w, wi) = if dc > r {
-            // Uniform in the cone: 1 - cos θ uniform in [0, 1 - cos θmax] (the same value
-            // as `pdf` computes).
-            let w = to_c * (1.0 / dc);
-            let (t, b) = w.any_orthonormal_pair();
-            let omc = one_minus_cos_cone(r * r, dc2);
-            let one_minus_cos = u0 * omc;
-            let cos_t = 1.0 - one_minus_cos;
-            let sin2_t = (one_minus_cos * (2.0 - one_minus_cos)).max(0.0);
-            // The angle α at the centre between -w and the sampled point, in the form of
-            // pbrt-v4 that stays accurate for tiny lights (no dc² - ds² cancellation).
-            let dc_r = dc * inv_r; // 1 / sin θmax
-            let cos_a = (sin2_t * dc_r + cos_t * (1.0 - sin2_t * dc_r * dc_r).max(0.0).sqrt())
-                .clamp(-1.0, 1.0);
-            let sin_a = (1.0 - cos_a * cos_a).max(0.0).sqrt();
-            let n = t * (sin_a * cp) + b * (sin_a * sp) - w * cos_a;
-            // The point lies at angle θ from w, at the same azimuth as n.
-            let wi = w * cos_t + (t * cp + b * sp) * sin2_t.sqrt();
-            (c + n * r, n, 1.0 / (TAU * omc), wi)
-        } else {
-            // Inside: uniform over the area.
-            let z = 1.0 - 2.0 * u0;
-            let s = (1.0 - z * z).max(0.0).sqrt();
-            let n = DVec3::new(s * cp, s * sp, z);
-            let p = c + n * r;
-            let d = p - x64;
-            let dist2 = d.length_squared();
-            let inv_dist = 1.0 / dist2.sqrt();
-            let cos_l = n.dot(d).abs() * inv_dist;
-            if cos_l <= 0.0 {
-                return None;
-            }
-            (p, n, dist2 / (cos_l * 4.0 * PI * r * r), d * inv_dist)
-        };
-        if !(wi.is_finite() && pdf_w.is_finite() && pdf_w > 0.0) {
-            return None;
-        }
-        Some(LightSample {
-            point: point.as_vec3(),
-            normal: normal.as_vec3(),
-            wi: wi.as_vec3(),
-            pdf: (pdf_w * self.list[j].pmf as f64) as f32,
-            emission: l.emission,
-        })
-    }
-
-    /// Density per steradian (selection included) with which sampling from `x` produces the
-    /// point `y` on light `j`: the value [`Lights::sample_one`] reports for it.
-    pub fn pdf_one(&self, j: usize, x: Vec3, y: Vec3) -> f32 {
-        let l = &self.list[j];
-        let (c, r) = (l.centre, l.radius);
-        let x64 = x.as_dvec3();
-        let dc2 = (c - x64).length_squared();
-        let dc = dc2.sqrt();
-        if (dc - r).abs() / r < 1e-5 {
-            return 0.0;
-        }
-        let pdf_w = if dc > r {
-            1.0 / (TAU * one_minus_cos_cone(r * r, dc2))
-        } else {
-            let y64 = y.as_dvec3();
-            let n = (y64 - c) / r;
-            let d = y64 - x64;
-            let dist2 = d.length_squared();
-            let cos_l = n.dot(d).abs() / dist2.sqrt();
-            if cos_l <= 0.0 {
-                return 0.0;
-            }
-            dist2 / (cos_l * 4.0 * PI * r * r)
-        };
-        (pdf_w * self.list[j].pmf as f64) as f32
     }
 }
 
@@ -342,7 +219,7 @@ pub(super) mod tests {
         assert_eq!(lights.len(), 3);
         let mut counts = [0u64; 3];
         for k in 0..SELECT_UNITS {
-            counts[lights.choose_one(k as f32 / SELECT_UNITS as f32)] += 1;
+            counts[lights.choose::<crate::lanes::W1>(k as f32 / SELECT_UNITS as f32) as usize] += 1;
         }
         let mut sum = 0.0f64;
         for (j, &c) in counts.iter().enumerate() {

@@ -12,7 +12,7 @@ mod shading;
 use std::path::Path;
 
 use glam::{DVec3, Vec3};
-use neumann_kernels::{Anchor, Geometry, Prim};
+use neumann_kernels::{Anchor, Geometry};
 
 pub use self::diagnostics::{SceneError, nearest};
 pub use self::shading::Hits;
@@ -21,7 +21,7 @@ use crate::bsdf::MaterialParams;
 use crate::camera::Camera;
 use crate::light::{LightDesc, Lights};
 use crate::material::Material;
-use crate::offset::{OFFSET_EPS, PointErr, max_abs};
+use crate::offset::PointErr;
 
 /// Render settings a scene file may set; the command line overrides them.
 #[derive(Clone, Debug, PartialEq)]
@@ -89,8 +89,6 @@ pub struct Scene {
     /// id spheres.len() + j).
     geometry: Geometry,
     lights: Lights,
-    /// `1 / radius` of each sphere, in f32.
-    inv_radius: Vec<f32>,
     /// The offset-bound constants of each sphere.
     sphere_err: Vec<PointErr>,
     /// The material index of each primitive id (spheres, then planes), for
@@ -99,21 +97,6 @@ pub struct Scene {
     /// Each primitive and each material as shading in lanes gathers them.
     prims: Vec<PrimRecord>,
     material_params: Vec<MaterialParams>,
-}
-
-/// A surface point as a hit gives it (on a sphere, `o + t d` as the kernels computed it; on
-/// a plane, projected onto the plane), with the bound on its distance from the surface the
-/// kernels see.
-#[derive(Clone, Copy, Debug)]
-pub struct Surface {
-    pub x: Vec3,
-    /// Geometric unit normal (outward for spheres, as given for planes).
-    pub n: Vec3,
-    /// Offset along `n` that puts a point safely on one side of the surface as the
-    /// kernels compute it (see [`crate::offset`]).
-    pub err: f32,
-    /// The light the point lies on, if its sphere emits.
-    pub light: Option<usize>,
 }
 
 impl Scene {
@@ -152,11 +135,6 @@ impl Scene {
             .chain(desc.planes.iter().map(|p| p.material))
             .collect();
         let mut scene = Scene {
-            inv_radius: desc
-                .spheres
-                .iter()
-                .map(|s| (1.0 / s.radius) as f32)
-                .collect(),
             lights: Lights::default(),
             geometry,
             sphere_err,
@@ -177,7 +155,7 @@ impl Scene {
             let light = self.lights.of_sphere(i).map_or(-1, |j| j as i32);
             PrimRecord::sphere(
                 spheres.centre(i),
-                self.inv_radius[i],
+                (1.0 / self.desc.spheres[i].radius) as f32,
                 self.sphere_err[i],
                 light,
                 self.desc.spheres[i].material as i32,
@@ -253,43 +231,6 @@ impl Scene {
 
     pub fn lights(&self) -> &Lights {
         &self.lights
-    }
-
-    /// The hit of primitive `id` at `t` along `o + t d`: the point, its normal, and its
-    /// offset bound.
-    ///
-    /// Always inlined, as is [`Material::sample`]: both sit in every integrator's
-    /// per-vertex step, where a call costs far more than the few operations they are.
-    #[inline(always)]
-    pub fn surface(&self, id: u32, o: Vec3, d: Vec3, t: f32) -> Surface {
-        match self.geometry.prim(id) {
-            Prim::Sphere(i) => {
-                // The kernels' t already puts o + t d within the offset bound of the
-                // surface (near the anchor, for huge spheres: kernels/tests/precision.rs),
-                // so the point is not reprojected; the normal needs no square root.
-                let c = self.geometry.spheres().centre(i);
-                let x = o + d * t;
-                Surface {
-                    x,
-                    n: (x - c) * self.inv_radius[i],
-                    err: self.sphere_err[i].at(x),
-                    light: self.lights.of_sphere(i),
-                }
-            }
-            Prim::Plane(j) => {
-                // Projected onto the plane (in f32), whose bound is then small.
-                let planes = self.geometry.planes();
-                let (p, n) = (planes.point(j), planes.normal(j));
-                let x0 = o + d * t;
-                let x = x0 - n * (x0 - p).dot(n);
-                Surface {
-                    x,
-                    n,
-                    err: OFFSET_EPS * (max_abs(x) + max_abs(p)),
-                    light: None,
-                }
-            }
-        }
     }
 
     /// Material of primitive `id`.

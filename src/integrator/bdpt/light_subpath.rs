@@ -1,0 +1,228 @@
+//! Light subpaths: their starts on the lights and each vertex after, in lanes.
+
+use super::{Ctx, LIGHT_STREAM, Subpath, scatter};
+use crate::integrator::mis::SubpathMis;
+use crate::integrator::pt::SampleAt;
+use crate::lanes::rng::{LaneRng, stream_state};
+use crate::lanes::{F, I, Int, Lanes, M, Mask, Real, V, V3, lanes, lanes64, narrow3};
+use crate::material::Transport;
+use crate::spawn::{Rays, spawn};
+use crate::warp::{cosine_hemisphere, to_world, uniform_sphere};
+
+/// A light subpath in flight.
+#[derive(Clone, Copy, Debug, Default)]
+pub(super) struct LightPath<L: Lanes> {
+    pub slot: I<L>,
+    pub rng: LaneRng<L>,
+    pub beta: V<L>,
+    /// `1 / max(β₀)`: Russian roulette weighs the throughput against the emitted one.
+    pub rr_scale: F<L>,
+    /// Segments from the light.
+    pub depth: I<L>,
+    pub mis: SubpathMis<L>,
+    pub light: I<L>,
+    pub y0: V<L>,
+    pub cos_y0: F<L>,
+    pub emission_pdf_w: F<L>,
+}
+
+/// Where light subpaths start, as strategy (1, 1) reads it.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct LightStart<L: Lanes> {
+    pub slot: I<L>,
+    /// The point, the light's normal there, its offset bound.
+    pub y0: V<L>,
+    pub n: V<L>,
+    pub err: F<L>,
+    /// The light's selection probability per unit area, its radiance.
+    pub area_pdf: F<L>,
+    pub emission: V<L>,
+    /// Lanes with a start: the direction leaves the emitting face, with positive density.
+    pub ok: M<L>,
+}
+
+/// A stored (non-delta) light subpath vertex.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct LightVertex<L: Lanes> {
+    pub slot: I<L>,
+    pub x: V<L>,
+    pub n: V<L>,
+    pub err: F<L>,
+    /// Toward the previous vertex of the light subpath.
+    pub wi: V<L>,
+    /// Throughput up to this vertex (its own BSDF not included).
+    pub beta: V<L>,
+    pub material: I<L>,
+    pub mis: SubpathMis<L>,
+    /// Segments from the light.
+    pub depth: I<L>,
+}
+
+/// Light subpaths starting for samples `at(l)`: a light chosen by power, a uniform point on
+/// it, a cosine-distributed direction from the chosen face (the outer one only where the
+/// inner cannot be seen), and the first ray. Six numbers of the sample's light stream.
+#[inline(always)]
+pub(super) fn start<L: Lanes>(
+    ctx: Ctx,
+    seed: u64,
+    at: impl Fn(usize) -> SampleAt,
+) -> (LightStart<L>, LightPath<L>, Rays<L>) {
+    let lights = ctx.scene.lights();
+    let mut rng = LaneRng::<L>::from_fn(|l| {
+        let a = at(l);
+        stream_state(seed ^ LIGHT_STREAM, a.pixel, a.index)
+    });
+    let j = lights.choose::<L>(rng.f32());
+    let light = |l: usize| lights.get(j.lane(l) as usize);
+    let ns = uniform_sphere::<L>([rng.f32(), rng.f32()]);
+    let c = crate::lanes::VD::<L>::new(
+        lanes64::<L>(|l| light(l).centre.x),
+        lanes64::<L>(|l| light(l).centre.y),
+        lanes64::<L>(|l| light(l).centre.z),
+    );
+    let r = lanes64::<L>(|l| light(l).radius);
+    let y0 = narrow3::<L>(c + crate::lanes::widen3::<L>(ns) * r);
+    let mut outward = 0;
+    for l in 0..L::N {
+        outward |= (light(l).outward_only as u32) << l;
+    }
+    let inward = rng.f32().lt(F::<L>::splat(0.5)) & !M::<L>::from_bitmask(outward);
+    let face = V3::select(inward, -ns, ns);
+    let dir = to_world::<L>(cosine_hemisphere::<L>([rng.f32(), rng.f32()]), face);
+    let cos_y0 = dir.dot(face);
+    let area_pdf = lanes::<L>(|l| light(l).area_pdf);
+    let solid = lanes::<L>(|l| {
+        if light(l).outward_only {
+            std::f32::consts::PI
+        } else {
+            std::f32::consts::TAU
+        }
+    });
+    let emission_pdf_w = area_pdf * cos_y0 / solid;
+    let ok = cos_y0.gt(F::<L>::zero()) & emission_pdf_w.gt(F::<L>::zero());
+    let err = lights.point_errs::<L>(j, y0);
+    let emission = crate::light::emission::<L>(lights, j);
+    let slot = I::<L>::from_fn(|l| at(l).slot as i32);
+    let beta = emission * (cos_y0 / emission_pdf_w);
+    let path = LightPath {
+        slot,
+        rng,
+        beta,
+        rr_scale: F::<L>::one() / beta.max_element(),
+        depth: I::<L>::splat(0),
+        mis: SubpathMis::default(),
+        light: j,
+        y0,
+        cos_y0,
+        emission_pdf_w,
+    };
+    let start = LightStart {
+        slot,
+        y0,
+        n: ns,
+        err,
+        area_pdf,
+        emission,
+        ok,
+    };
+    (start, path, spawn::<L>(y0, ns, err, dir))
+}
+
+/// One vertex of each lane's light subpath.
+#[derive(Clone, Copy, Debug, Default)]
+pub(super) struct Step<L: Lanes> {
+    /// The vertex, stored in the lanes of `stored` (non-delta surfaces).
+    pub vertex: LightVertex<L>,
+    pub stored: M<L>,
+    /// The continuation rays of the subpaths that go on.
+    pub next: Rays<L>,
+    pub alive: M<L>,
+}
+
+/// Each lane's subpath arrives at its hit of primitive `prim` (-1: none) at `t` along
+/// `ray`: its MIS state is updated, the vertex stored if it can be joined, and the next
+/// direction sampled (a further vertex is useful only if it can still be part of a path of
+/// at most `max_depth` segments).
+#[inline(always)]
+pub(super) fn step<L: Lanes>(
+    ctx: Ctx,
+    p: &mut LightPath<L>,
+    ray: &Rays<L>,
+    (prim, t): (I<L>, F<L>),
+    live: M<L>,
+) -> Step<L> {
+    let mut out = Step::<L>::default();
+    let hit = live & !prim.lt(I::<L>::splat(0));
+    if !hit.any() {
+        return out;
+    }
+    let scene = ctx.scene;
+    let s = scene.hits::<L>(I::<L>::select(hit, prim, I::<L>::splat(0)), ray.o, ray.d, t);
+    let wi = -ray.d;
+    let cos_in = wi.dot(s.n).abs();
+    let arrived = hit & cos_in.gt(F::<L>::zero());
+    if !arrived.any() {
+        return out;
+    }
+    if !ctx.cfg.light_only {
+        arrive(ctx, p, &s, (t, cos_in), arrived);
+    }
+    p.depth = p.depth + I::<L>::splat(1);
+    let bsdf = scene.bsdfs::<L>(s.material);
+    out.stored = arrived & !bsdf.is_delta();
+    out.vertex = LightVertex {
+        slot: p.slot,
+        x: s.x,
+        n: s.n,
+        err: s.err,
+        wi,
+        beta: p.beta,
+        material: s.material,
+        mis: p.mis,
+        depth: p.depth,
+    };
+    let room = (p.depth + I::<L>::splat(2)).gt(I::<L>::splat(ctx.cfg.max_depth as i32));
+    let go_on = arrived & !room;
+    if !go_on.any() {
+        return out;
+    }
+    let sub = Subpath {
+        beta: &mut p.beta,
+        mis: &mut p.mis,
+        rng: &mut p.rng,
+        rr_scale: p.rr_scale,
+        depth: p.depth,
+    };
+    let (dir, alive) = scatter(ctx, &bsdf, (wi, s.n), Transport::Importance, sub, go_on);
+    out.alive = alive;
+    out.next = spawn::<L>(s.x, s.n, s.err, dir);
+    out
+}
+
+/// The MIS state on arrival at surface `s` over a segment of length `t` with cosine `cos`
+/// there: at the first hit built from the emission (where next-event estimation from this
+/// vertex would have picked the start point), after that updated.
+#[inline(always)]
+fn arrive<L: Lanes>(
+    ctx: Ctx,
+    p: &mut LightPath<L>,
+    s: &crate::scene::Hits<L>,
+    (t, cos): (F<L>, F<L>),
+    m: M<L>,
+) {
+    let m_ = ctx.cfg.mis;
+    let first = m & p.depth.eq(I::<L>::splat(0));
+    let mut mis = p.mis;
+    mis.hit(m_, t * t, cos);
+    if first.any() {
+        let nee = ctx.scene.lights().pdf::<L>(p.light, s.x, p.y0);
+        let nee = F::<L>::select(s.light.eq(p.light), F::<L>::zero(), nee);
+        let start = SubpathMis::<L>::light_first_hit(m_, nee, p.emission_pdf_w, [p.cos_y0, cos]);
+        let f = L::mask_to_d(first);
+        mis.dvcm = crate::lanes::D::<L>::select(f, start.dvcm, mis.dvcm);
+        mis.dvc = crate::lanes::D::<L>::select(f, start.dvc, mis.dvc);
+    }
+    let md = L::mask_to_d(m);
+    p.mis.dvcm = crate::lanes::D::<L>::select(md, mis.dvcm, p.mis.dvcm);
+    p.mis.dvc = crate::lanes::D::<L>::select(md, mis.dvc, p.mis.dvc);
+}
