@@ -1,13 +1,11 @@
 //! xoshiro256++ in lanes: one independent stream per lane, every lane's numbers exactly
-//! those of `rand_xoshiro`'s `Xoshiro256PlusPlus` (which seeds the streams and is the
-//! tests' reference). At width 1 a word is a `u64`; at width 8 a word is eight `u64`s kept
+//! those of `rand_xoshiro`'s `Xoshiro256PlusPlus` seeded by `seed_from_u64` (the tests'
+//! reference). At width 1 a word is a `u64`; at width 8 a word is eight `u64`s kept
 //! as low and high `u32x8` halves, so that the state moves between packets with the same
 //! 32-bit lane permutes as every other per-path field.
 
 use std::ops::BitXor;
 
-use rand_xoshiro::Xoshiro256PlusPlus;
-use rand_xoshiro::rand_core::SeedableRng;
 use wide::{f32x8, i32x8, u32x8};
 
 use super::real::{Mask, Real};
@@ -175,18 +173,23 @@ fn mix(mut z: u64) -> u64 {
 /// The xoshiro256++ state of the stream identified by `(seed, a, b)`, e.g. (scene seed,
 /// pixel, sample index).
 pub fn stream_state(seed: u64, a: u64, b: u64) -> [u64; 4] {
-    let h = mix(mix(mix(seed) ^ a).wrapping_add(0x9e37_79b9_7f4a_7c15) ^ b);
-    words(Xoshiro256PlusPlus::seed_from_u64(h))
+    let h = mix(mix(mix(seed) ^ a).wrapping_add(GOLDEN) ^ b);
+    seed_from_u64(h)
 }
 
 /// The state of a stream for one seed.
 pub fn seeded_state(seed: u64) -> [u64; 4] {
-    words(Xoshiro256PlusPlus::seed_from_u64(mix(seed)))
+    seed_from_u64(mix(seed))
 }
 
-fn words(x: Xoshiro256PlusPlus) -> [u64; 4] {
-    let s = x.state();
-    std::array::from_fn(|k| u64::from_le_bytes(s[8 * k..8 * k + 8].try_into().expect("8 bytes")))
+/// SplitMix64's increment (2⁶⁴ / φ).
+const GOLDEN: u64 = 0x9e37_79b9_7f4a_7c15;
+
+/// The state `rand_xoshiro`'s `Xoshiro256PlusPlus::seed_from_u64(x)` starts from: four
+/// outputs of SplitMix64 seeded with `x` (a test holds the two equal). Written out as the
+/// arithmetic it is, since it runs once a sample.
+fn seed_from_u64(x: u64) -> [u64; 4] {
+    std::array::from_fn(|k| mix(x.wrapping_add(GOLDEN.wrapping_mul(k as u64 + 1))))
 }
 
 /// One random stream per lane.
@@ -251,7 +254,8 @@ impl<L: Lanes> LaneRng<L> {
 mod tests {
     use super::*;
     use crate::lanes::{W1, W8};
-    use rand_xoshiro::rand_core::Rng as _;
+    use rand_xoshiro::Xoshiro256PlusPlus;
+    use rand_xoshiro::rand_core::{Rng as _, SeedableRng};
 
     /// Every lane of both widths draws exactly `rand_xoshiro`'s numbers, also when lanes
     /// skip draws.
@@ -289,6 +293,22 @@ mod tests {
                     "round {round} lane {l}"
                 );
             }
+        }
+    }
+
+    /// The seeding starts every stream where `rand_xoshiro`'s `seed_from_u64` does, for
+    /// seeds spread over the whole 64-bit range (zero included).
+    #[test]
+    fn seeding_matches_rand_xoshiros_seed_from_u64() {
+        let mut x = 0u64;
+        for k in 0..10_000u64 {
+            let want = Xoshiro256PlusPlus::seed_from_u64(x);
+            let mut got = LaneRng::<W1>::from_fn(|_| seed_from_u64(x));
+            let mut want = want;
+            for _ in 0..4 {
+                assert_eq!(got.next_word(), want.next_u64(), "seed {x:#x}");
+            }
+            x = mix(x ^ k).wrapping_add(k << 40);
         }
     }
 }
