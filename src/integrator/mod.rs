@@ -30,18 +30,34 @@ impl TileJob<'_> {
     /// The tile's samples in slot order: its pixels row by row, each pixel's samples in
     /// order.
     pub(crate) fn samples(&self) -> impl Iterator<Item = pt::SampleAt> + '_ {
+        (0..self.slots() as u32).map(|slot| self.sample(slot))
+    }
+
+    /// The sample in slot `slot` (below [`TileJob::slots`]).
+    #[inline]
+    pub(crate) fn sample(&self, slot: u32) -> pt::SampleAt {
         let (t, width) = (self.tile, self.scene.camera().width);
-        (0..t.h).flat_map(move |py| {
-            (0..t.w).flat_map(move |px| {
-                let (x, y) = (t.x0 + px, t.y0 + py);
-                (0..self.n).map(move |k| pt::SampleAt {
-                    slot: (py * t.w + px) * self.n + k,
-                    pixel: y as u64 * width as u64 + x as u64,
-                    index: (self.first + k) as u64,
-                    x,
-                    y,
-                })
-            })
+        let (p, k) = (slot / self.n, slot % self.n);
+        let (x, y) = (t.x0 + p % t.w, t.y0 + p / t.w);
+        pt::SampleAt {
+            slot,
+            pixel: y as u64 * width as u64 + x as u64,
+            index: (self.first + k) as u64,
+            x,
+            y,
+        }
+    }
+
+    /// The tile's samples eight at a time: the lanes holding one (as bits), and the sample
+    /// of each lane (lanes past the last sample repeat it).
+    pub(crate) fn sample_packets(
+        &self,
+    ) -> impl Iterator<Item = (u32, impl Fn(usize) -> pt::SampleAt + '_)> + '_ {
+        let n = self.slots() as u32;
+        (0..n).step_by(neumann_kernels::LANES).map(move |first| {
+            let lanes = (n - first).min(neumann_kernels::LANES as u32);
+            let at = move |l: usize| self.sample(first + (l as u32).min(lanes - 1));
+            ((1u32 << lanes) - 1, at)
         })
     }
 

@@ -33,6 +33,12 @@ impl F64x8 {
         }
     }
 
+    /// Lanes 0–3 from `lo`, 4–7 from `hi`.
+    #[inline(always)]
+    pub fn from_halves(lo: f64x4, hi: f64x4) -> F64x8 {
+        F64x8 { lo, hi }
+    }
+
     /// Every lane of `x`, exactly.
     #[inline(always)]
     pub fn widen(x: f32x8) -> F64x8 {

@@ -20,12 +20,14 @@
 //!
 //! By concept: [`light_subpath`] starts and extends light subpaths, [`camera_subpath`]
 //! camera subpaths, [`connect`] evaluates every strategy, [`pending`] holds contributions
-//! until their shadow rays are traced. All of it is written once over the lane width;
+//! until their shadow rays are traced, [`light_store`] keeps a tile's light vertices for
+//! the wavefront's joins. All of it is written once over the lane width;
 //! [`reference`] runs it one sample at a time, in pbrt-v4's order (camera subpath, light
 //! subpath, then every (s, t)), and [`wavefront`] eight samples at a time, in waves.
 
 pub mod camera_subpath;
 pub mod connect;
+pub mod light_store;
 pub mod light_subpath;
 pub mod pending;
 pub mod reference;

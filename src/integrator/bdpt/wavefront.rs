@@ -12,14 +12,14 @@ use neumann_kernels::{Hit8, LANES, Ray8, RayBatch};
 
 use super::camera_subpath::{self, CameraPath, CameraVertex};
 use super::connect::{self, strategy};
-use super::light_subpath::{self, LightPath, LightVertex};
+use super::light_store::{Grouped, LightStore};
+use super::light_subpath::{self, LightPath};
 use super::pending::{Queue, Sink, vec3};
 use super::{BdptConfig, Ctx};
 use crate::integrator::mis::SubpathMis;
-use crate::integrator::pt::SampleAt;
 use crate::integrator::wave::{Packets, packed_struct};
 use crate::integrator::{Splat, TileJob, TileSamples};
-use crate::lanes::{I, Int, M, Mask, Real, V3, W1, W8, lanes, lanes64};
+use crate::lanes::{I, Int, M, Mask, V3, W8};
 use crate::spawn::Rays;
 
 packed_struct!(SubpathMis<W8> { dvcm, dvc });
@@ -51,7 +51,6 @@ packed_struct!(CameraPath<W8> {
 /// The buffers of one tile, kept by each worker thread from tile to tile.
 #[derive(Default)]
 struct Scratch {
-    samples: Vec<SampleAt>,
     light_paths: Packets<LightPath<W8>>,
     next_light: Packets<LightPath<W8>>,
     camera_paths: Packets<CameraPath<W8>>,
@@ -60,11 +59,7 @@ struct Scratch {
     next_rays: RayBatch,
     hits: Vec<Hit8>,
     queue: Queue,
-    /// Light vertices as stored (wave by wave), then grouped by sample, and where each
-    /// sample's start.
-    stored: Vec<LightVertex<W1>>,
-    vertices: Vec<LightVertex<W1>>,
-    starts: Vec<u32>,
+    lights: LightStore,
     splats: Vec<(u32, Splat)>,
 }
 
@@ -86,10 +81,8 @@ pub fn render_tile(job: &TileJob, cfg: &BdptConfig, out: &mut TileSamples) -> Op
     };
     SCRATCH.with(|sc| {
         let sc = &mut *sc.borrow_mut();
-        sc.samples.clear();
-        sc.samples.extend(job.samples());
         sc.splats.clear();
-        sc.stored.clear();
+        sc.lights.clear();
         let mut sink = Sink {
             out,
             record: cfg.record_strategies,
@@ -98,7 +91,6 @@ pub fn render_tile(job: &TileJob, cfg: &BdptConfig, out: &mut TileSamples) -> Op
         let mut w = Waves {
             ctx,
             job,
-            samples: &sc.samples,
             rays: &mut sc.rays,
             next_rays: &mut sc.next_rays,
             hits: &mut sc.hits,
@@ -108,16 +100,12 @@ pub fn render_tile(job: &TileJob, cfg: &BdptConfig, out: &mut TileSamples) -> Op
             w.light(
                 &mut sc.light_paths,
                 &mut sc.next_light,
-                &mut sc.stored,
+                &mut sc.lights,
                 &mut sink,
             )?;
         }
         if !cfg.light_only {
-            group(&sc.stored, &mut sc.vertices, &mut sc.starts, job.slots());
-            let light = Grouped {
-                vertices: &sc.vertices,
-                starts: &sc.starts,
-            };
+            let light = sc.lights.group(job.slots());
             w.camera(&mut sc.camera_paths, &mut sc.next_camera, light, &mut sink)?;
         }
         sink.finish(job.slots());
@@ -125,116 +113,10 @@ pub fn render_tile(job: &TileJob, cfg: &BdptConfig, out: &mut TileSamples) -> Op
     })
 }
 
-/// Groups light vertices by sample (a stable counting sort: each sample's stay in depth
-/// order, as they were stored wave by wave).
-fn group(
-    stored: &[LightVertex<W1>],
-    vertices: &mut Vec<LightVertex<W1>>,
-    starts: &mut Vec<u32>,
-    slots: usize,
-) {
-    starts.clear();
-    starts.resize(slots + 1, 0);
-    for v in stored {
-        starts[v.slot as usize + 1] += 1;
-    }
-    for i in 0..slots {
-        starts[i + 1] += starts[i];
-    }
-    vertices.clear();
-    vertices.resize(stored.len(), LightVertex::default());
-    let mut at = starts[..slots].to_vec();
-    for v in stored {
-        let k = &mut at[v.slot as usize];
-        vertices[*k as usize] = *v;
-        *k += 1;
-    }
-}
-
-/// Each sample's light vertices, in depth order.
-#[derive(Clone, Copy)]
-struct Grouped<'a> {
-    vertices: &'a [LightVertex<W1>],
-    starts: &'a [u32],
-}
-
-impl Grouped<'_> {
-    /// How many of each lane's sample's light vertices a camera vertex of depth `depth`
-    /// can join: those that keep the path within `max_depth` segments.
-    #[inline(always)]
-    fn usable(&self, slots: I<W8>, depth: I<W8>, max_depth: u32, m: M<W8>) -> [u32; LANES] {
-        std::array::from_fn(|l| {
-            if !m.is_set(l) {
-                return 0;
-            }
-            let slot = slots.lane(l) as usize;
-            let (a, b) = (self.starts[slot] as usize, self.starts[slot + 1] as usize);
-            let room = max_depth as i32 - depth.lane(l) - 1;
-            let run = &self.vertices[a..b];
-            // Usually the deepest fits, and then all do.
-            match run.last() {
-                Some(y) if y.depth > room => {
-                    run.iter().position(|y| y.depth > room).unwrap_or(0) as u32
-                }
-                _ => run.len() as u32,
-            }
-        })
-    }
-
-    /// Light vertex `k` of each lane's sample (lanes without one take the first vertex).
-    #[inline(always)]
-    fn fetch(&self, slots: I<W8>, k: u32, has: u32) -> LightVertex<W8> {
-        let idx: [usize; LANES] = std::array::from_fn(|l| {
-            if has & (1 << l) != 0 {
-                self.starts[slots.lane(l) as usize] as usize + k as usize
-            } else {
-                0
-            }
-        });
-        let y = |l: usize| &self.vertices[idx[l]];
-        let f = |g: fn(&LightVertex<W1>) -> f32| lanes::<W8>(|l| g(y(l)));
-        LightVertex {
-            slot: slots,
-            x: V3::new(f(|y| y.x.x), f(|y| y.x.y), f(|y| y.x.z)),
-            n: V3::new(f(|y| y.n.x), f(|y| y.n.y), f(|y| y.n.z)),
-            err: f(|y| y.err),
-            wi: V3::new(f(|y| y.wi.x), f(|y| y.wi.y), f(|y| y.wi.z)),
-            beta: V3::new(f(|y| y.beta.x), f(|y| y.beta.y), f(|y| y.beta.z)),
-            material: I::<W8>::from_fn(|l| y(l).material),
-            mis: SubpathMis {
-                dvcm: lanes64::<W8>(|l| y(l).mis.dvcm),
-                dvc: lanes64::<W8>(|l| y(l).mis.dvc),
-            },
-            depth: I::<W8>::from_fn(|l| y(l).depth),
-        }
-    }
-}
-
-/// Lane `l` of a light vertex, for storing.
-#[inline(always)]
-fn lane_of(v: &LightVertex<W8>, l: usize) -> LightVertex<W1> {
-    let v3 = |v: crate::lanes::V<W8>| crate::lanes::V3::new(v.x.lane(l), v.y.lane(l), v.z.lane(l));
-    LightVertex {
-        slot: v.slot.lane(l),
-        x: v3(v.x),
-        n: v3(v.n),
-        err: v.err.lane(l),
-        wi: v3(v.wi),
-        beta: v3(v.beta),
-        material: v.material.lane(l),
-        mis: SubpathMis {
-            dvcm: v.mis.dvcm.lane(l),
-            dvc: v.mis.dvc.lane(l),
-        },
-        depth: v.depth.lane(l),
-    }
-}
-
 /// A tile's waves: their rays, hits and shadow rays.
 struct Waves<'a> {
     ctx: Ctx<'a>,
     job: &'a TileJob<'a>,
-    samples: &'a [SampleAt],
     rays: &'a mut RayBatch,
     next_rays: &'a mut RayBatch,
     hits: &'a mut Vec<Hit8>,
@@ -255,17 +137,15 @@ impl Waves<'_> {
         &mut self,
         paths: &mut Packets<LightPath<W8>>,
         next: &mut Packets<LightPath<W8>>,
-        stored: &mut Vec<LightVertex<W1>>,
+        stored: &mut LightStore,
         sink: &mut Sink,
     ) -> Option<()> {
         let ctx = self.ctx;
         paths.clear();
         self.rays.clear();
         self.queue.clear();
-        for chunk in self.samples.chunks(LANES) {
-            let at = |l: usize| chunk[l.min(chunk.len() - 1)];
+        for (valid, at) in self.job.sample_packets() {
             let (start, path, ray) = light_subpath::start::<W8>(ctx, self.job.seed, at);
-            let valid = (1u32 << chunk.len()) - 1;
             let c = connect::light_point::<W8>(ctx, &start);
             let c = connect::Contribution {
                 ok: c.ok & <M<W8> as Mask>::from_bitmask(valid),
@@ -306,7 +186,7 @@ impl Waves<'_> {
                     while bits != 0 {
                         let l = bits.trailing_zeros() as usize;
                         bits &= bits - 1;
-                        stored.push(lane_of(v, l));
+                        stored.push(v, l);
                     }
                 }
                 if step.stored.any() {
@@ -342,10 +222,8 @@ impl Waves<'_> {
         let ctx = self.ctx;
         paths.clear();
         self.rays.clear();
-        for chunk in self.samples.chunks(LANES) {
-            let at = |l: usize| chunk[l.min(chunk.len() - 1)];
+        for (keep, at) in self.job.sample_packets() {
             let (path, ray) = camera_subpath::start::<W8>(ctx, self.job.seed, at);
-            let keep = (1u32 << chunk.len()) - 1;
             paths.push_lanes(&path, keep);
             self.rays.push_lanes(&ray.packet(), keep);
         }
@@ -432,7 +310,7 @@ impl Waves<'_> {
             self.queue
                 .push(&c, z.slot, strategy::<W8>(I::<W8>::splat(1), t));
         }
-        if z.joinable.any() && !light.vertices.is_empty() {
+        if z.joinable.any() && !light.is_empty() {
             self.joins(z, t, light);
         }
     }

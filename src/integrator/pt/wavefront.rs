@@ -89,11 +89,8 @@ fn trace(job: &TileJob, cfg: &PtConfig, sc: &mut Scratch, out: &mut TileSamples)
 fn start_paths(job: &TileJob, sc: &mut Scratch) {
     sc.paths.clear();
     sc.rays.clear();
-    let samples: Vec<_> = job.samples().collect();
-    for chunk in samples.chunks(LANES) {
-        // Lanes past the last sample repeat it; they are not kept.
-        let (path, ray) = start::<W8>(job.scene, job.seed, |l| chunk[l.min(chunk.len() - 1)]);
-        let keep = (1u32 << chunk.len()) - 1;
+    for (keep, at) in job.sample_packets() {
+        let (path, ray) = start::<W8>(job.scene, job.seed, at);
         sc.paths.push_lanes(&path, keep);
         sc.rays.push_lanes(&ray.packet(), keep);
     }
