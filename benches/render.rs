@@ -1,8 +1,8 @@
 //! Criterion benchmarks of whole renders: samples per second at 256×192 on 2 threads, for
 //! smallpt.toml with `--nee off` (the estimator smallpt itself uses), smallpt.toml and
-//! cornell.toml with NEE, and many.toml (1024 spheres), on the scalar and packet backends;
-//! and cornell.toml by BDPT (at 16 spp: two passes) and by
-//! light tracing. `cargo bench --bench render`.
+//! cornell.toml with NEE, spheres.toml (48 spheres of all four materials, two small lights)
+//! and many.toml (1024 spheres), on the scalar and packet backends; and cornell.toml by BDPT
+//! (at 16 spp: two passes) and by light tracing. `cargo bench --bench render`.
 
 use std::path::Path;
 use std::sync::atomic::AtomicBool;
@@ -21,6 +21,7 @@ fn renders(c: &mut Criterion) {
         ("smallpt.toml", Method::Pt, false, 16),
         ("smallpt.toml", Method::Pt, true, 16),
         ("cornell.toml", Method::Pt, true, 16),
+        ("spheres.toml", Method::Pt, true, 16),
         ("many.toml", Method::Pt, true, 2),
         ("cornell.toml", Method::Bdpt, true, 16),
         ("cornell.toml", Method::Lt, true, 8),

@@ -26,3 +26,6 @@ pub mod spawn;
 pub mod tools;
 pub mod tracer;
 pub mod warp;
+
+#[cfg(test)]
+mod eight_lane_tests;

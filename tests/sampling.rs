@@ -44,7 +44,6 @@ fn light_pdf(lights: &Lights, x: Vec3, y: Vec3) -> f32 {
 /// cos θ ∈ [zmin, 1] (directions below go to an "elsewhere" bin), and compares with
 /// `density` (per steradian, in world directions) integrated over each bin by the midpoint
 /// rule on a 24×24 grid. Returns the Wilson–Hilferty z of the chi-square.
-#[allow(clippy::too_many_arguments)]
 fn fit_range(
     axis: Vec3,
     zmin: f64,

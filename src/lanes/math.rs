@@ -121,15 +121,17 @@ pub fn ln<F: Bits>(x: F) -> F {
     let t = m - F::one();
     let p = poly8(
         t,
-        3.3333331174E-1,
-        -2.4999993993E-1,
-        2.0000714765E-1,
-        -1.6668057665E-1,
-        1.4249322787E-1,
-        -1.2420140846E-1,
-        1.1676998740E-1,
-        -1.1514610310E-1,
-        7.0376836292E-2,
+        [
+            3.3333331174E-1,
+            -2.4999993993E-1,
+            2.0000714765E-1,
+            -1.6668057665E-1,
+            1.4249322787E-1,
+            -1.2420140846E-1,
+            1.1676998740E-1,
+            -1.1514610310E-1,
+            7.0376836292E-2,
+        ],
     );
     let t2 = t * t;
     let res = t2 * t * p;
@@ -138,21 +140,10 @@ pub fn ln<F: Bits>(x: F) -> F {
     e.mul_add(c(LN2_HI), res)
 }
 
-/// The polynomial of `ln`, evaluated as `wide`'s `polynomial_8!`.
-#[allow(clippy::too_many_arguments)]
+/// The polynomial `Σ k[i] xⁱ` of `ln`, evaluated as `wide`'s `polynomial_8!`.
 #[inline(always)]
-fn poly8<F: Real<Elem = f32>>(
-    x: F,
-    c0: f32,
-    c1: f32,
-    c2: f32,
-    c3: f32,
-    c4: f32,
-    c5: f32,
-    c6: f32,
-    c7: f32,
-    c8: f32,
-) -> F {
+fn poly8<F: Real<Elem = f32>>(x: F, k: [f32; 9]) -> F {
+    let [c0, c1, c2, c3, c4, c5, c6, c7, c8] = k;
     let x2 = x * x;
     let x4 = x2 * x2;
     let x8 = x4 * x4;
