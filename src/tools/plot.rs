@@ -75,8 +75,11 @@ where
     let (y0, y1) = range(pts().map(|p| p.1)).ok_or_else(|| anyhow!("no points to plot"))?;
     let (x0, x1) = (x0 / 1.3, x1 * 1.3);
     let (y0, y1) = (y0 / 2.0, y1 * 2.0);
+    // A long title (a build's full instruction-set name) takes a smaller font, to fit.
+    let width = root.dim_in_pixel().0 as f64;
+    let size = 22.0f64.min(1.8 * width / c.title.chars().count().max(1) as f64);
     let mut chart = ChartBuilder::on(&root)
-        .caption(c.title, ("sans-serif", 22))
+        .caption(c.title, ("sans-serif", size))
         .margin(12)
         .x_label_area_size(48)
         .y_label_area_size(70)
