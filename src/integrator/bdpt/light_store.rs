@@ -1,7 +1,7 @@
 //! The light vertices a tile's joins read: one fixed-size record per vertex, grouped by
-//! sample, and gathered eight at a time by transposing blocks of eight records (the
-//! records are 32-byte aligned, so each block of a record is one aligned load) rather than
-//! lane by lane.
+//! sample, and gathered eight at a time by transposing blocks of eight records rather than
+//! lane by lane (the records are 32-byte aligned, so no block of one straddles a cache
+//! line).
 
 use neumann_kernels::LANES;
 use neumann_kernels::wide::{bytemuck, f32x8, f64x4, i32x8};
