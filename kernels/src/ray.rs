@@ -366,7 +366,8 @@ impl RayBatch {
         }
         let cur = &mut self.packets[k];
         // The next packet is built in registers and pushed whole (every field of it is
-        // written), rather than pushed empty and then overwritten.
+        // written), rather than pushed empty and then overwritten, and only if the kept
+        // lanes reach it.
         let mut next = Ray8::EMPTY;
         let fields = [
             (&mut cur.ox, &mut next.ox, rays.ox),
@@ -382,8 +383,9 @@ impl RayBatch {
             a.append(c, n, v);
         }
         a.append_mask(&mut cur.active, &mut next.active);
-        self.packets.push(next);
-        self.packets.truncate(self.len.div_ceil(LANES));
+        if self.len > (k + 1) * LANES {
+            self.packets.push(next);
+        }
     }
 
     /// Ray `i`.

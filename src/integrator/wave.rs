@@ -142,7 +142,8 @@ impl<T: Packed> Packets<T> {
         }
         let mut next = T::default();
         v.append(&mut self.packets[k], &mut next, &a);
-        self.packets.push(next);
-        self.packets.truncate(self.len.div_ceil(LANES));
+        if self.len > (k + 1) * LANES {
+            self.packets.push(next);
+        }
     }
 }
