@@ -14,11 +14,36 @@ pub enum Prim {
     Plane(usize),
 }
 
+/// How the spheres are searched.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Accel {
+    /// Every ray against every sphere, eight at a time.
+    Flat,
+    /// A bounding volume hierarchy (see [`crate::bvh`]).
+    Bvh,
+    /// The hierarchy from [`Accel::CROSSOVER`] compact spheres up, the flat list below.
+    Auto,
+}
+
+impl Accel {
+    /// Compact spheres from which [`Accel::Auto`] builds a hierarchy: below it, the flat
+    /// list is as fast or faster on every layout (`neumann bench --accel flat|bvh`,
+    /// docs/results.md).
+    pub const CROSSOVER: usize = 128;
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Accel::Flat => "flat",
+            Accel::Bvh => "bvh",
+            Accel::Auto => "auto",
+        }
+    }
+}
+
 /// Spheres and planes in one id space: sphere `i` has id `i`, plane `j` has id
 /// `spheres().len() + j`. The pushes keep that order (every sphere before the first plane),
-/// so an id never changes once given. On an exact tie in `t` the primitive scanned first
-/// wins, identically in every kernel: spheres before planes, compact spheres before huge
-/// ones (see [`crate::sphere`]), and within each list the smaller id.
+/// so an id never changes once given. On an exact tie in `t` the smaller id wins in every
+/// kernel, whatever order primitives are visited in.
 #[derive(Clone, Debug, Default)]
 pub struct Geometry {
     spheres: Spheres,
@@ -53,6 +78,32 @@ impl Geometry {
     /// Adds a plane (see [`Planes::push`]) and returns its id.
     pub fn push_plane(&mut self, point: Vec3, normal: Vec3) -> u32 {
         self.plane_base() + self.planes.push(point, normal) as u32
+    }
+
+    /// Searches the spheres as `accel` says ([`Accel::Auto`] decides by the number of
+    /// compact spheres) and returns the choice made, `Flat` or `Bvh`. Answers are the same
+    /// either way, bit for bit. Adding a sphere afterwards drops a hierarchy.
+    pub fn set_accel(&mut self, accel: Accel) -> Accel {
+        let bvh = match accel {
+            Accel::Flat => false,
+            Accel::Bvh => true,
+            Accel::Auto => self.spheres.compact_len() >= Accel::CROSSOVER,
+        };
+        if bvh {
+            self.spheres.build_bvh();
+        } else {
+            self.spheres.drop_bvh();
+        }
+        self.accel()
+    }
+
+    /// How the spheres are searched now: `Bvh` if a hierarchy is built, else `Flat`.
+    pub fn accel(&self) -> Accel {
+        if self.spheres.bvh().is_some() {
+            Accel::Bvh
+        } else {
+            Accel::Flat
+        }
     }
 
     /// The spheres: sphere `i` has id `i`.

@@ -32,13 +32,15 @@
 
 #![forbid(unsafe_code)]
 
+pub mod bvh;
 pub mod geometry;
 pub mod math;
 pub mod plane;
 pub mod ray;
 pub mod sphere;
 
-pub use geometry::{Geometry, Prim};
+pub use bvh::{Bvh, BvhStats};
+pub use geometry::{Accel, Geometry, Prim};
 pub use glam::Vec3;
 pub use plane::Planes;
 pub use ray::{Appender, Hit, Hit8, LANES, NO_HIT, Ray, Ray8, RayBatch, first_lanes};

@@ -9,7 +9,7 @@
 mod common;
 
 use common::{Gen, random_ray, random_scene};
-use neumann_kernels::{Hit, LANES, Ray, Ray8};
+use neumann_kernels::{Accel, Geometry, Hit, LANES, Ray, Ray8, Vec3};
 use wide::f32x8;
 
 #[derive(Default, Debug)]
@@ -188,4 +188,169 @@ fn masked_lanes_are_ignored_whatever_ray_they_hold() {
     // The property is only tested if masked lanes held rays that would have hit.
     assert!(masked_would_hit > 10_000, "{masked_would_hit}");
     assert!(masked_would_block > 10_000, "{masked_would_block}");
+}
+
+/// A scene of `n` spheres for the hierarchy: clustered and uniform centres, radii from tiny
+/// to large, some spheres nested inside or overlapping others, some sharing a centre, and
+/// (depending on the draw) huge walls and planes as in [`random_scene`].
+fn many_sphere_scene(g: &mut Gen, n: usize) -> (Geometry, Vec3, f32) {
+    let offset = if g.chance(0.2) {
+        g.in_box(1.0) * g.pick(&[1e3, 1e5])
+    } else {
+        Vec3::ZERO
+    };
+    let half = g.pick(&[1.0, 100.0]);
+    let mut geo = Geometry::new();
+    let clusters: Vec<Vec3> = (0..1 + g.below(8)).map(|_| g.in_box(half)).collect();
+    let mut placed: Vec<(Vec3, f32)> = Vec::with_capacity(n);
+    let typical = half / (n as f32).cbrt();
+    for _ in 0..n {
+        let (c, r) = match g.below(12) {
+            0 if !placed.is_empty() => {
+                // Nested in, or overlapping, an earlier sphere; or sharing its centre.
+                let (pc, pr) = placed[g.below(placed.len())];
+                let c = if g.chance(0.3) {
+                    pc
+                } else {
+                    pc + g.dir() * pr * g.range(0.0, 1.2)
+                };
+                (c, pr * g.pick(&[0.1, 0.5, 0.99, 1.0, 1.5]))
+            }
+            1 => (g.in_box(half), g.log(1e-5, 1e-3) * typical),
+            2 => (g.in_box(half), g.log(1.0, 20.0) * typical),
+            3 | 4 => {
+                let k = clusters[g.below(clusters.len())];
+                (k + g.in_box(0.05 * half), g.log(1e-3, 0.3) * typical)
+            }
+            _ => (g.in_box(half), g.log(0.05, 0.5) * typical),
+        };
+        placed.push((c, r));
+    }
+    if g.chance(0.3) {
+        let d = g.dir();
+        placed.push((d * (1e5 + half * 1.2), 1e5));
+    }
+    for (c, r) in placed {
+        geo.push_sphere(c + offset, r, offset);
+    }
+    for _ in 0..g.pick(&[0, 1, 3]) {
+        geo.push_plane(g.in_box(half) + offset, g.dir());
+    }
+    (geo, offset, half)
+}
+
+/// Hits and blocks the hierarchy found in each layout, against the flat scalar reference.
+#[derive(Default, Debug)]
+struct BvhTally {
+    rays: usize,
+    hits: usize,
+    blocked: usize,
+    differ: Vec<String>,
+}
+
+impl BvhTally {
+    fn same(&mut self, what: &str, ray: &Ray, flat: Hit, bvh: Hit) {
+        if (flat.prim != bvh.prim || flat.t.to_bits() != bvh.t.to_bits()) && self.differ.len() < 10
+        {
+            self.differ
+                .push(format!("{what}: {ray:?}: flat {flat:?}, bvh {bvh:?}"));
+        }
+    }
+
+    fn same_block(&mut self, what: &str, ray: &Ray, flat: bool, bvh: bool) {
+        if flat != bvh && self.differ.len() < 10 {
+            self.differ
+                .push(format!("{what} occlusion: {ray:?}: flat {flat}, bvh {bvh}"));
+        }
+    }
+}
+
+/// A ray through (or grazing, or just missing) one of the six points where a sphere
+/// touches its bounding box, the one place where a box with no margin beyond the sphere
+/// could cut off a hit that rounding puts just outside the exact sphere.
+fn box_touching_ray(g: &mut Gen, geo: &Geometry, half: f32) -> Ray {
+    let i = g.below(geo.spheres().len());
+    let (c, r) = (geo.spheres().centre(i), geo.spheres().radius(i));
+    let mut axis = Vec3::ZERO;
+    axis[g.below(3)] = g.pick(&[-1.0, 1.0]);
+    let nudge = 1.0 + g.pick(&[0.0, 1e-7, -1e-7, 3e-7, -3e-7, 1e-6, -1e-6]);
+    let x = c + axis * (r * nudge);
+    let d = if g.chance(0.7) {
+        // Tangent there: perpendicular to the axis, slightly tilted at times.
+        let t = (g.dir() - axis * g.dir().dot(axis)).normalize_or(axis.any_orthogonal_vector());
+        (t + axis * g.pick(&[0.0, 0.0, 1e-6, -1e-6, 1e-4])).normalize()
+    } else {
+        g.dir()
+    };
+    let dist = g.log(1e-4, 10.0) * half.max(r);
+    Ray::new(x - d * dist, d, 0.0, f32::INFINITY)
+}
+
+/// Every layout's hierarchy query against the flat scalar answer, for `rays` rays of
+/// `scene` in packets of every fill.
+fn compare_bvh(g: &mut Gen, scene: (Geometry, Vec3, f32), rays: usize, tally: &mut BvhTally) {
+    let (flat, offset, half) = scene;
+    let mut tree = flat.clone();
+    tree.set_accel(Accel::Bvh);
+    let rays: Vec<Ray> = (0..rays)
+        .map(|_| {
+            if g.chance(0.3) && !flat.spheres().is_empty() {
+                box_touching_ray(g, &flat, half)
+            } else {
+                random_ray(g, &flat, offset, half)
+            }
+        })
+        .collect();
+    for chunk in rays.chunks(1 + g.below(LANES)) {
+        let packet = Ray8::from_rays(chunk);
+        let (hits8, blocked8) = (
+            tree.intersect8(&packet),
+            tree.occluded8(&packet).to_bitmask(),
+        );
+        for (l, ray) in chunk.iter().enumerate() {
+            let reference = flat.intersect(ray);
+            let occ = flat.occluded(ray);
+            tally.rays += 1;
+            tally.hits += reference.is_hit() as usize;
+            tally.blocked += occ as usize;
+            tally.same("scalar", ray, reference, tree.intersect(ray));
+            tally.same("packet", ray, reference, hits8.lane(l));
+            tally.same("wide", ray, reference, tree.intersect_wide(ray));
+            tally.same_block("scalar", ray, occ, tree.occluded(ray));
+            tally.same_block("packet", ray, occ, blocked8 & (1 << l) != 0);
+            tally.same_block("wide", ray, occ, tree.occluded_wide(ray));
+        }
+    }
+}
+
+#[test]
+fn hierarchy_gives_the_flat_lists_answers_bit_for_bit() {
+    let mut g = Gen::new(0x5eed_0b7f);
+    let mut tally = BvhTally::default();
+    // The small adversarial scenes of the flat test, each in a hierarchy...
+    for _ in 0..4_000 {
+        let scene = random_scene(&mut g);
+        compare_bvh(&mut g, scene, 24, &mut tally);
+    }
+    // ...and scenes of 1 to 100 000 spheres.
+    for (n, scenes, rays) in [
+        (1, 200, 40),
+        (2, 200, 40),
+        (9, 200, 40),
+        (100, 100, 200),
+        (1_000, 30, 800),
+        (10_000, 6, 4_000),
+        (100_000, 1, 20_000),
+    ] {
+        for _ in 0..scenes {
+            let scene = many_sphere_scene(&mut g, n);
+            compare_bvh(&mut g, scene, rays, &mut tally);
+        }
+    }
+    println!(
+        "{} rays, {} hits, {} blocked",
+        tally.rays, tally.hits, tally.blocked
+    );
+    assert!(tally.differ.is_empty(), "{}", tally.differ.join("\n"));
+    assert!(tally.hits > tally.rays / 4 && tally.blocked > tally.rays / 4);
 }

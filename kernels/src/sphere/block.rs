@@ -9,12 +9,13 @@ use super::math::{
     Pre, Pre8, compact_b, compact_b8, compact_c, compact_c8, compact_pretest, compact_pretest8,
     huge_pretest, huge_pretest8, maybe_none, passes, root, root8,
 };
+use crate::bvh::Item;
 use crate::math::{bc, ln};
 use crate::ray::{Hit, Hit8, LANES};
 
 /// Eight compact spheres in structure-of-arrays form (Embree's "SoA primitives" block).
 #[derive(Clone, Copy, Debug)]
-pub(super) struct Compact {
+pub(crate) struct Compact {
     cx: f32x8,
     cy: f32x8,
     cz: f32x8,
@@ -52,7 +53,7 @@ fn free_block<B>(blocks: &mut Vec<B>, full: impl Fn(&B) -> bool, empty: impl Fn(
 
 impl Compact {
     /// Stores sphere `id` (centre `c`, squared radius `r2`) in the next free lane.
-    pub(super) fn push(blocks: &mut Vec<Compact>, id: i32, c: Vec3, r2: f32) {
+    pub(crate) fn push(blocks: &mut Vec<Compact>, id: i32, c: Vec3, r2: f32) {
         let z = f32x8::ZERO;
         let blk = free_block(
             blocks,
@@ -77,6 +78,26 @@ impl Compact {
         }
         blk.id.as_mut_array()[l] = id;
         blk.n += 1;
+    }
+}
+
+impl Compact {
+    /// One block holding `items` (at most eight), e.g. a hierarchy's leaf.
+    pub(crate) fn leaf(items: &[Item]) -> Compact {
+        assert!(items.len() <= LANES, "a leaf holds at most {LANES} spheres");
+        let mut blocks = Vec::with_capacity(1);
+        for it in items {
+            Compact::push(&mut blocks, it.id, it.centre, it.r2);
+        }
+        blocks.pop().expect("a leaf holds at least one sphere")
+    }
+
+    /// The spheres of a block: (id, centre, r²).
+    pub(crate) fn spheres(&self) -> impl Iterator<Item = (i32, Vec3, f32)> + '_ {
+        (0..self.n).map(|l| {
+            let c = Vec3::new(ln(&self.cx, l), ln(&self.cy, l), ln(&self.cz, l));
+            (self.id.as_array()[l], c, ln(&self.r2, l))
+        })
     }
 }
 
@@ -128,7 +149,7 @@ impl Huge {
 // and the wide test of one ray against all eight lanes. `None` = no lane passed the pre-test.
 // ---------------------------------------------------------------------------------------
 
-pub(super) trait Block {
+pub(crate) trait Block {
     fn n(&self) -> usize;
     fn id(&self) -> &i32x8;
     fn scalar(&self, r: &Pre, l: usize) -> Option<f32>;
@@ -228,31 +249,74 @@ impl Block for Huge {
     }
 }
 
-// ---- the loops, shared by both lists ---------------------------------------------------
+// ---- the tie rule ------------------------------------------------------------------------
 
+/// Whether a hit at `t` on primitive `id` beats the best so far (`best`, `prim`, with
+/// `prim` -1 for none): it is closer, or exactly as close with a smaller id. The rule
+/// makes the answer independent of the order primitives are visited in, which a
+/// hierarchy's traversal order changes. "None yet" never loses a tie, so a hit exactly at
+/// `tmax` stays outside the interval.
 #[inline(always)]
-pub(super) fn intersect_list<B: Block>(blocks: &[B], r: &Pre, hit: &mut Hit) {
-    for blk in blocks {
-        for l in 0..blk.n().min(LANES) {
-            if let Some(t) = blk.scalar(r, l)
-                && t > r.tmin
-                && t < hit.t
-            {
+pub(crate) fn beats(t: f32, id: i32, best: f32, prim: i32) -> bool {
+    t < best || (t == best && id < prim)
+}
+
+/// [`beats`], lane by lane.
+#[inline(always)]
+pub(crate) fn beats8(t: f32x8, id: i32x8, best: f32x8, prim: i32x8) -> f32x8 {
+    let smaller_id: f32x8 = wide::bytemuck::cast(id.simd_lt(prim));
+    t.simd_lt(best) | (t.simd_eq(best) & smaller_id)
+}
+
+// ---- one block, in each layout (a hierarchy's leaf, or one step of a list) --------------
+
+/// The closest hit of one ray among a block's spheres, lane by lane, into `hit`.
+#[inline(always)]
+pub(crate) fn block_intersect<B: Block>(blk: &B, r: &Pre, hit: &mut Hit) {
+    for l in 0..blk.n().min(LANES) {
+        if let Some(t) = blk.scalar(r, l) {
+            let id = blk.id().as_array()[l];
+            if t > r.tmin && beats(t, id, hit.t, hit.prim as i32) {
                 hit.t = t;
-                hit.prim = blk.id().as_array()[l] as u32;
+                hit.prim = id as u32;
             }
         }
     }
 }
 
+/// Whether one ray hits any of a block's spheres in `(tmin, tmax)`.
 #[inline(always)]
-pub(super) fn occluded_list<B: Block>(blocks: &[B], r: &Pre, tmax: f32) -> bool {
-    for blk in blocks {
-        for l in 0..blk.n().min(LANES) {
-            if let Some(t) = blk.scalar(r, l)
-                && t > r.tmin
-                && t < tmax
-            {
+pub(crate) fn block_occluded<B: Block>(blk: &B, r: &Pre, tmax: f32) -> bool {
+    (0..blk.n().min(LANES)).any(|l| blk.scalar(r, l).is_some_and(|t| t > r.tmin && t < tmax))
+}
+
+/// The closest hits of eight rays among a block's spheres, one sphere broadcast at a time.
+#[inline(always)]
+pub(crate) fn block_intersect8<B: Block>(blk: &B, r: &Pre8, best: &mut f32x8, prim: &mut i32x8) {
+    for l in 0..blk.n().min(LANES) {
+        if let Some((pass, t)) = blk.packet(r, l) {
+            let id = i32x8::splat(blk.id().as_array()[l]);
+            let take = pass & t.simd_gt(r.tmin) & beats8(t, id, *best, *prim);
+            *best = take.select(t, *best);
+            *prim = take.select(id, *prim);
+        }
+    }
+}
+
+/// Adds to `blocked` the lanes that hit one of a block's spheres in `(tmin, tmax)`;
+/// returns whether every lane is then blocked or settled.
+#[inline(always)]
+pub(crate) fn block_occluded8<B: Block>(
+    blk: &B,
+    r: &Pre8,
+    tmax: f32x8,
+    blocked: &mut f32x8,
+    settled: f32x8,
+) -> bool {
+    for l in 0..blk.n().min(LANES) {
+        if let Some((pass, t)) = blk.packet(r, l) {
+            *blocked |= pass & t.simd_gt(r.tmin) & t.simd_lt(tmax);
+            if (*blocked | settled).all() {
                 return true;
             }
         }
@@ -260,17 +324,50 @@ pub(super) fn occluded_list<B: Block>(blocks: &[B], r: &Pre, tmax: f32) -> bool 
     false
 }
 
+/// One ray against all eight of a block's spheres at once; per-lane bests in `best`,
+/// `prim`, folded by [`reduce_closest`] afterwards. Returns whether any lane improved.
+#[inline(always)]
+pub(crate) fn block_intersect_wide<B: Block>(
+    blk: &B,
+    r: &Pre8,
+    best: &mut f32x8,
+    prim: &mut i32x8,
+) -> bool {
+    let Some((pass, t)) = blk.wide(r) else {
+        return false;
+    };
+    let take = pass & t.simd_gt(r.tmin) & beats8(t, *blk.id(), *best, *prim);
+    *best = take.select(t, *best);
+    *prim = take.select(*blk.id(), *prim);
+    take.any()
+}
+
+/// Whether one ray hits any of a block's spheres in `(tmin, tmax)`, all eight at once.
+#[inline(always)]
+pub(crate) fn block_occluded_wide<B: Block>(blk: &B, r: &Pre8, tmax: f32x8) -> bool {
+    blk.wide(r)
+        .is_some_and(|(pass, t)| (pass & t.simd_gt(r.tmin) & t.simd_lt(tmax)).any())
+}
+
+// ---- the loops over a list of blocks ------------------------------------------------------
+
+#[inline(always)]
+pub(super) fn intersect_list<B: Block>(blocks: &[B], r: &Pre, hit: &mut Hit) {
+    for blk in blocks {
+        block_intersect(blk, r, hit);
+    }
+}
+
+#[inline(always)]
+pub(super) fn occluded_list<B: Block>(blocks: &[B], r: &Pre, tmax: f32) -> bool {
+    blocks.iter().any(|blk| block_occluded(blk, r, tmax))
+}
+
 #[inline(always)]
 pub(super) fn intersect8_list<B: Block>(blocks: &[B], r: &Pre8, hit: &mut Hit8) {
     let (mut best, mut prim) = (hit.t, hit.prim);
     for blk in blocks {
-        for l in 0..blk.n().min(LANES) {
-            if let Some((pass, t)) = blk.packet(r, l) {
-                let take = pass & t.simd_gt(r.tmin) & t.simd_lt(best);
-                best = take.select(t, best);
-                prim = take.select(i32x8::splat(blk.id().as_array()[l]), prim);
-            }
-        }
+        block_intersect8(blk, r, &mut best, &mut prim);
     }
     (hit.t, hit.prim) = (best, prim);
 }
@@ -284,13 +381,8 @@ pub(super) fn occluded8_list<B: Block>(
     settled: f32x8,
 ) {
     for blk in blocks {
-        for l in 0..blk.n().min(LANES) {
-            if let Some((pass, t)) = blk.packet(r, l) {
-                *blocked |= pass & t.simd_gt(r.tmin) & t.simd_lt(tmax);
-                if (*blocked | settled).all() {
-                    return;
-                }
-            }
+        if block_occluded8(blk, r, tmax, blocked, settled) {
+            return;
         }
     }
 }
@@ -298,40 +390,31 @@ pub(super) fn occluded8_list<B: Block>(
 #[inline(always)]
 pub(super) fn intersect_wide_list<B: Block>(blocks: &[B], r: &Pre8, hit: &mut Hit) {
     let mut best = f32x8::splat(hit.t);
-    let mut prim = i32x8::splat(-1);
+    let mut prim = i32x8::splat(hit.prim as i32);
     for blk in blocks {
-        if let Some((pass, t)) = blk.wide(r) {
-            let take = pass & t.simd_gt(r.tmin) & t.simd_lt(best);
-            best = take.select(t, best);
-            prim = take.select(*blk.id(), prim);
-        }
+        block_intersect_wide(blk, r, &mut best, &mut prim);
     }
     reduce_closest(best, prim, hit);
 }
 
 #[inline(always)]
 pub(super) fn occluded_wide_list<B: Block>(blocks: &[B], r: &Pre8, tmax: f32x8) -> bool {
-    blocks.iter().any(|blk| {
-        blk.wide(r)
-            .is_some_and(|(pass, t)| (pass & t.simd_gt(r.tmin) & t.simd_lt(tmax)).any())
-    })
+    blocks.iter().any(|blk| block_occluded_wide(blk, r, tmax))
 }
 
-/// Folds per-lane closest hits into `hit`: the smallest `t`, ties going to the smallest
-/// primitive id (within one list ids grow with the lane and block index, so this is the
-/// answer the sequential scalar loop with its strict `<` gives).
+/// Folds per-lane closest hits into `hit` by the tie rule ([`beats`]): the smallest `t`,
+/// ties going to the smallest primitive id. Lanes that took nothing hold `hit` itself.
+#[inline(always)]
 pub(crate) fn reduce_closest(best: f32x8, prim: i32x8, hit: &mut Hit) {
-    let (ts, ids) = (best.to_array(), prim.to_array());
-    // Every lane's t is strictly below the incoming hit.t (the kernels' `t < best`), so a
-    // tie can only be between lanes of this reduction, never with the incoming hit.
-    for (t, id) in ts.into_iter().zip(ids) {
-        if id < 0 {
-            continue;
-        }
-        let id = id as u32;
-        if t < hit.t || (t == hit.t && id < hit.prim) {
-            hit.t = t;
-            hit.prim = id;
-        }
+    let [t0, t1, t2, t3, t4, t5, t6, t7] = best.to_array();
+    let m = |x: f32, y: f32| if x < y || y.is_nan() { x } else { y };
+    let t = m(m(m(t0, t1), m(t2, t3)), m(m(t4, t5), m(t6, t7)));
+    // Among the lanes at that t holding a hit, the smallest id (i32::MAX if none).
+    let at_t: i32x8 = wide::bytemuck::cast(best.simd_eq(f32x8::splat(t)));
+    let candidates = (at_t & !prim.simd_lt(i32x8::ZERO)).select(prim, i32x8::splat(i32::MAX));
+    let id = candidates.reduce_min();
+    if id != i32::MAX && beats(t, id, hit.t, hit.prim as i32) {
+        hit.t = t;
+        hit.prim = id as u32;
     }
 }

@@ -6,20 +6,20 @@ use crate::math::{dot3, dot3x8, mul_sub};
 use crate::ray::{Ray, Ray8};
 
 /// Per-ray values hoisted out of the primitive loop.
-pub(super) struct Pre {
-    pub(super) ox: f32,
-    pub(super) oy: f32,
-    pub(super) oz: f32,
-    pub(super) dx: f32,
-    pub(super) dy: f32,
-    pub(super) dz: f32,
-    pub(super) a: f32,
-    pub(super) inv_a: f32,
-    pub(super) tmin: f32,
+pub(crate) struct Pre {
+    pub(crate) ox: f32,
+    pub(crate) oy: f32,
+    pub(crate) oz: f32,
+    pub(crate) dx: f32,
+    pub(crate) dy: f32,
+    pub(crate) dz: f32,
+    pub(crate) a: f32,
+    pub(crate) inv_a: f32,
+    pub(crate) tmin: f32,
 }
 
 impl Pre {
-    pub(super) fn new(r: &Ray) -> Self {
+    pub(crate) fn new(r: &Ray) -> Self {
         let (d, o) = (r.dir, r.origin);
         let a = dot3(d.x, d.y, d.z, d.x, d.y, d.z);
         Pre {
@@ -35,7 +35,7 @@ impl Pre {
         }
     }
 
-    pub(super) fn splat(&self) -> Pre8 {
+    pub(crate) fn splat(&self) -> Pre8 {
         let s = f32x8::splat;
         Pre8 {
             ox: s(self.ox),
@@ -52,23 +52,23 @@ impl Pre {
 }
 
 /// Per-packet values hoisted out of the primitive loop.
-pub(super) struct Pre8 {
-    pub(super) ox: f32x8,
-    pub(super) oy: f32x8,
-    pub(super) oz: f32x8,
-    pub(super) dx: f32x8,
-    pub(super) dy: f32x8,
-    pub(super) dz: f32x8,
-    pub(super) a: f32x8,
-    pub(super) inv_a: f32x8,
-    pub(super) tmin: f32x8,
+pub(crate) struct Pre8 {
+    pub(crate) ox: f32x8,
+    pub(crate) oy: f32x8,
+    pub(crate) oz: f32x8,
+    pub(crate) dx: f32x8,
+    pub(crate) dy: f32x8,
+    pub(crate) dz: f32x8,
+    pub(crate) a: f32x8,
+    pub(crate) inv_a: f32x8,
+    pub(crate) tmin: f32x8,
 }
 
 impl Pre8 {
     // Inlined: as a call it would return its nine registers through memory, once per
     // packet and kernel.
     #[inline(always)]
-    pub(super) fn new(r: &Ray8) -> Self {
+    pub(crate) fn new(r: &Ray8) -> Self {
         let a = dot3x8(r.dx, r.dy, r.dz, r.dx, r.dy, r.dz);
         // Inactive lanes get NaN in `a` and `inv_a`, with the sign bit set: their
         // discriminant is that NaN (x86 propagates a NaN operand), so they never pass the
@@ -95,7 +95,7 @@ impl Pre8 {
 // ---------------------------------------------------------------------------------------
 
 #[inline(always)]
-pub(super) fn compact_pretest(r: &Pre, cx: f32, cy: f32, cz: f32, r2: f32) -> (f32, [f32; 3]) {
+pub(crate) fn compact_pretest(r: &Pre, cx: f32, cy: f32, cz: f32, r2: f32) -> (f32, [f32; 3]) {
     let fx = r.ox - cx;
     let fy = r.oy - cy;
     let fz = r.oz - cz;
@@ -108,7 +108,7 @@ pub(super) fn compact_pretest(r: &Pre, cx: f32, cy: f32, cz: f32, r2: f32) -> (f
 }
 
 #[inline(always)]
-pub(super) fn compact_pretest8(
+pub(crate) fn compact_pretest8(
     r: &Pre8,
     cx: f32x8,
     cy: f32x8,
@@ -126,27 +126,27 @@ pub(super) fn compact_pretest8(
 }
 
 #[inline(always)]
-pub(super) fn compact_b(r: &Pre, f: [f32; 3]) -> f32 {
+pub(crate) fn compact_b(r: &Pre, f: [f32; 3]) -> f32 {
     dot3(f[0], f[1], f[2], r.dx, r.dy, r.dz)
 }
 
 #[inline(always)]
-pub(super) fn compact_b8(r: &Pre8, f: [f32x8; 3]) -> f32x8 {
+pub(crate) fn compact_b8(r: &Pre8, f: [f32x8; 3]) -> f32x8 {
     dot3x8(f[0], f[1], f[2], r.dx, r.dy, r.dz)
 }
 
 #[inline(always)]
-pub(super) fn compact_c(f: [f32; 3], r2: f32) -> f32 {
+pub(crate) fn compact_c(f: [f32; 3], r2: f32) -> f32 {
     dot3(f[0], f[1], f[2], f[0], f[1], f[2]) - r2
 }
 
 #[inline(always)]
-pub(super) fn compact_c8(f: [f32x8; 3], r2: f32x8) -> f32x8 {
+pub(crate) fn compact_c8(f: [f32x8; 3], r2: f32x8) -> f32x8 {
     dot3x8(f[0], f[1], f[2], f[0], f[1], f[2]) - r2
 }
 
 #[inline(always)]
-pub(super) fn huge_pretest(
+pub(crate) fn huge_pretest(
     r: &Pre,
     c: [f32; 3],
     p: [f32; 3],
@@ -169,7 +169,7 @@ pub(super) fn huge_pretest(
 }
 
 #[inline(always)]
-pub(super) fn huge_pretest8(
+pub(crate) fn huge_pretest8(
     r: &Pre8,
     c: [f32x8; 3],
     p: [f32x8; 3],
@@ -192,7 +192,7 @@ pub(super) fn huge_pretest8(
 }
 
 #[inline(always)]
-pub(super) fn root(r: &Pre, b: f32, disc: f32, cc: f32) -> f32 {
+pub(crate) fn root(r: &Pre, b: f32, disc: f32, cc: f32) -> f32 {
     let q = -(b + disc.sqrt().copysign(b));
     let t0 = cc / q;
     let t1 = q * r.inv_a;
@@ -201,7 +201,7 @@ pub(super) fn root(r: &Pre, b: f32, disc: f32, cc: f32) -> f32 {
 }
 
 #[inline(always)]
-pub(super) fn root8(r: &Pre8, b: f32x8, disc: f32x8, cc: f32x8) -> f32x8 {
+pub(crate) fn root8(r: &Pre8, b: f32x8, disc: f32x8, cc: f32x8) -> f32x8 {
     let q = -(b + disc.sqrt().copysign(b));
     let t0 = cc / q;
     let t1 = q * r.inv_a;
@@ -212,7 +212,7 @@ pub(super) fn root8(r: &Pre8, b: f32x8, disc: f32x8, cc: f32x8) -> f32x8 {
 
 /// The scalar pre-test, `Δ >= 0`: false for NaN, exactly like the packet mask `simd_ge`.
 #[inline(always)]
-pub(super) fn passes(x: f32) -> bool {
+pub(crate) fn passes(x: f32) -> bool {
     x >= 0.0
 }
 
@@ -223,6 +223,6 @@ pub(super) fn passes(x: f32) -> bool {
 /// packet on to the exact mask `Δ >= 0`, which rejects it. Inactive lanes carry a NaN with
 /// the sign set (see [`Pre8::new`]), so they never cause the slow path.
 #[inline(always)]
-pub(super) fn maybe_none(disc: f32x8) -> bool {
+pub(crate) fn maybe_none(disc: f32x8) -> bool {
     disc.to_bitmask() == 0xff
 }

@@ -31,9 +31,9 @@
 //!   near the anchor a grazing ray has small `b` and small `C`.
 //!
 //! [`Spheres::push`] decides which list a sphere goes to (see there). Sphere ids are global
-//! (the order of `push`); within the kernels the compact list is scanned first, then the
-//! huge list, and on an exact tie in `t` the first one scanned wins, identically in every
-//! layout.
+//! (the order of `push`); on an exact tie in `t` the smaller id wins, in every layout and
+//! whichever order the compact list (or its hierarchy, [`Spheres::build_bvh`]) and the huge
+//! list are visited in.
 
 mod block;
 mod math;
@@ -41,12 +41,16 @@ mod math;
 use glam::{DVec3, Vec3};
 use wide::f32x8;
 
-pub(crate) use self::block::reduce_closest;
 use self::block::{
-    Compact, Huge, intersect_list, intersect_wide_list, intersect8_list, occluded_list,
+    Block, Huge, intersect_list, intersect_wide_list, intersect8_list, occluded_list,
     occluded_wide_list, occluded8_list,
 };
-use self::math::{Pre, Pre8};
+pub(crate) use self::block::{
+    Compact, block_intersect, block_intersect_wide, block_intersect8, block_occluded,
+    block_occluded_wide, block_occluded8, reduce_closest,
+};
+pub(crate) use self::math::{Pre, Pre8};
+use crate::bvh::Bvh;
 use crate::ray::{Hit, Hit8, Ray, Ray8};
 
 /// Which list (and form) a sphere is stored in; see the module docs.
@@ -68,6 +72,8 @@ pub struct Spheres {
     anchors: Vec<Anchor>,
     /// Anchor point `p` of each sphere (the centre for compact ones).
     anchor_points: Vec<Vec3>,
+    /// A hierarchy over the compact spheres, used instead of their flat list when built.
+    bvh: Option<Bvh>,
 }
 
 impl Spheres {
@@ -123,7 +129,10 @@ impl Spheres {
     /// 81.6016 that the f32 centre implies). Any other sphere is stored as a compact one.
     /// The caller validates the inputs (finite centre, finite radius > 0); a sphere with a
     /// NaN or non-positive radius is stored but can never be hit.
+    ///
+    /// A hierarchy built before is dropped (see [`Spheres::build_bvh`]).
     pub fn push_f64(&mut self, centre: DVec3, radius: f64, hint: DVec3) -> usize {
+        self.bvh = None;
         let i = self.centres.len();
         let c = centre.as_vec3();
         let r = radius as f32;
@@ -146,6 +155,30 @@ impl Spheres {
         i
     }
 
+    /// Builds a hierarchy over the compact spheres, which every query then uses instead of
+    /// their flat list (with the same answers, bit for bit); huge spheres stay a flat list.
+    /// Nothing is built if no compact sphere can be hit.
+    pub fn build_bvh(&mut self) {
+        let spheres: Vec<(i32, Vec3, f32)> =
+            self.compact.iter().flat_map(|b| b.spheres()).collect();
+        self.bvh = Bvh::build(&spheres);
+    }
+
+    /// Goes back to the flat list.
+    pub fn drop_bvh(&mut self) {
+        self.bvh = None;
+    }
+
+    /// The hierarchy, if one is built.
+    pub fn bvh(&self) -> Option<&Bvh> {
+        self.bvh.as_ref()
+    }
+
+    /// Number of compact spheres (the ones a hierarchy can hold).
+    pub fn compact_len(&self) -> usize {
+        self.compact.iter().map(|b| b.n()).sum()
+    }
+
     // ---- one ray ------------------------------------------------------------------------
 
     /// Closest hit of `ray` among the spheres, updating `hit` if closer than `hit.t`
@@ -154,7 +187,10 @@ impl Spheres {
     #[inline]
     pub fn intersect(&self, ray: &Ray, hit: &mut Hit) {
         let r = Pre::new(ray);
-        intersect_list(&self.compact, &r, hit);
+        match &self.bvh {
+            Some(bvh) => bvh.intersect(ray, &r, hit),
+            None => intersect_list(&self.compact, &r, hit),
+        }
         intersect_list(&self.huge, &r, hit);
     }
 
@@ -162,7 +198,11 @@ impl Spheres {
     #[inline]
     pub fn occluded(&self, ray: &Ray) -> bool {
         let r = Pre::new(ray);
-        occluded_list(&self.compact, &r, ray.tmax) || occluded_list(&self.huge, &r, ray.tmax)
+        let compact = match &self.bvh {
+            Some(bvh) => bvh.occluded(ray, &r),
+            None => occluded_list(&self.compact, &r, ray.tmax),
+        };
+        compact || occluded_list(&self.huge, &r, ray.tmax)
     }
 
     // ---- a packet of 8 rays, one sphere at a time ------------------------------------
@@ -172,7 +212,10 @@ impl Spheres {
     #[inline]
     pub fn intersect8(&self, rays: &Ray8, hit: &mut Hit8) {
         let r = Pre8::new(rays);
-        intersect8_list(&self.compact, &r, hit);
+        match &self.bvh {
+            Some(bvh) => bvh.intersect8(rays, &r, hit),
+            None => intersect8_list(&self.compact, &r, hit),
+        }
         intersect8_list(&self.huge, &r, hit);
     }
 
@@ -184,7 +227,10 @@ impl Spheres {
             return;
         }
         let r = Pre8::new(rays);
-        occluded8_list(&self.compact, &r, rays.tmax, blocked, settled);
+        match &self.bvh {
+            Some(bvh) => bvh.occluded8(rays, &r, blocked, settled),
+            None => occluded8_list(&self.compact, &r, rays.tmax, blocked, settled),
+        }
         if (*blocked | settled).all() {
             return;
         }
@@ -197,7 +243,10 @@ impl Spheres {
     #[inline]
     pub fn intersect_wide(&self, ray: &Ray, hit: &mut Hit) {
         let r = Pre::new(ray).splat();
-        intersect_wide_list(&self.compact, &r, hit);
+        match &self.bvh {
+            Some(bvh) => bvh.intersect_wide(ray, hit),
+            None => intersect_wide_list(&self.compact, &r, hit),
+        }
         intersect_wide_list(&self.huge, &r, hit);
     }
 
@@ -206,7 +255,11 @@ impl Spheres {
     pub fn occluded_wide(&self, ray: &Ray) -> bool {
         let r = Pre::new(ray).splat();
         let tmax = f32x8::splat(ray.tmax);
-        occluded_wide_list(&self.compact, &r, tmax) || occluded_wide_list(&self.huge, &r, tmax)
+        let compact = match &self.bvh {
+            Some(bvh) => bvh.occluded_wide(ray),
+            None => occluded_wide_list(&self.compact, &r, tmax),
+        };
+        compact || occluded_wide_list(&self.huge, &r, tmax)
     }
 }
 
