@@ -7,6 +7,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result, bail};
 
 use super::info::cpu_model;
+use super::values::AccelArg;
 use super::{EXIT_CHECK_FAILED, check_threads};
 use crate::image_io;
 use crate::scene::limits;
@@ -33,6 +34,9 @@ pub(super) struct BenchArgs {
     /// Query kinds to time, comma-separated.
     #[arg(long, value_enum, value_delimiter = ',', default_value = "closest,any")]
     kernel: Vec<Kernel>,
+    /// Sphere search to time, comma-separated (e.g. flat,bvh to compare them).
+    #[arg(long, value_enum, value_delimiter = ',', default_value = "auto")]
+    accel: Vec<AccelArg>,
     /// Worker thread counts to time, comma-separated (e.g. 1,2 to see the scaling).
     #[arg(long, value_delimiter = ',', default_value = "1")]
     threads: Vec<usize>,
@@ -62,7 +66,7 @@ pub(super) fn run(a: BenchArgs) -> Result<i32> {
     if let Some(p) = &a.plot {
         image_io::check_writable(p)?;
     }
-    let cells = (a.spheres.len() * a.kernel.len() * a.threads.len()) as f64;
+    let cells = (a.spheres.len() * a.kernel.len() * a.threads.len() * a.accel.len()) as f64;
     let budget = a.seconds / cells;
     let mut out = std::io::stdout().lock();
     let mut rows = Vec::new();
@@ -83,9 +87,13 @@ pub(super) fn run(a: BenchArgs) -> Result<i32> {
         if !a.json {
             header(&mut out, &s)?;
         }
-        for &kernel in &s.kernels {
+        for (&kernel, &accel) in s
+            .kernels
+            .iter()
+            .flat_map(|k| a.accel.iter().map(move |x| (k, &x.0)))
+        {
             for &n in &s.spheres {
-                let row = bench::measure(&s, n, kernel, budget, &pool);
+                let row = bench::measure(&s, n, kernel, accel, budget, &pool);
                 if a.json {
                     writeln!(out, "{}", serde_json::to_string(&row)?)?;
                 } else {
@@ -132,6 +140,9 @@ fn check(a: &BenchArgs) -> Result<()> {
             limits::MAX_PRIMITIVES
         );
     }
+    if a.accel.is_empty() {
+        bail!("--accel needs at least one of flat, bvh, auto");
+    }
     if a.threads.is_empty() {
         bail!("--threads needs at least one thread count");
     }
@@ -169,8 +180,9 @@ fn header(out: &mut dyn Write, s: &Settings) -> Result<()> {
     )?;
     writeln!(
         out,
-        "{:<8} {:>7} {:>7} {:>13} {:>13} {:>13} {:>8} {:>8} {:>11} {:>6} {:>6}",
+        "{:<8} {:<5} {:>7} {:>7} {:>13} {:>13} {:>13} {:>8} {:>8} {:>11} {:>6} {:>6}",
         "kernel",
+        "accel",
         "spheres",
         "prims",
         "scalar Mray/s",
@@ -189,8 +201,9 @@ fn header(out: &mut dyn Write, s: &Settings) -> Result<()> {
 fn line(out: &mut dyn Write, row: &Row) -> Result<()> {
     writeln!(
         out,
-        "{:<8} {:>7} {:>7} {:>13.2} {:>13.2} {:>13.2} {:>8.2} {:>8.2} {:>11.2} {:>5.0}% {:>6}",
+        "{:<8} {:<5} {:>7} {:>7} {:>13.2} {:>13.2} {:>13.2} {:>8.2} {:>8.2} {:>11.2} {:>5.0}% {:>6}",
         row.kernel,
+        row.accel,
         row.spheres,
         row.spheres + row.planes,
         row.scalar_mrays,

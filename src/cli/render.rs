@@ -7,7 +7,9 @@ use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
+use neumann_kernels::Geometry;
 
+use super::values::AccelArg;
 use super::{
     EXIT_INTERRUPTED, OnOff, check_depth, check_size, check_spp, check_threads, interrupt,
 };
@@ -71,6 +73,10 @@ pub(super) struct RenderArgs {
     /// Intersection backend; all give the same image.
     #[arg(long, value_enum, default_value_t = Backend::Packet)]
     backend: Backend,
+    /// Sphere search: a hierarchy (bvh), every sphere (flat), or by the number of spheres
+    /// (auto); all give the same image.
+    #[arg(long, value_enum, default_value = "auto")]
+    accel: AccelArg,
     /// Worker threads [default: all cores].
     #[arg(long)]
     threads: Option<usize>,
@@ -102,11 +108,12 @@ pub(super) fn run(a: RenderArgs) -> Result<i32> {
     let scene = Scene::load(&a.scene)?;
     let settings = Settings::resolve(&a, &scene)?;
     let outputs = Outputs::check(&a)?;
-    let scene = scene.with_size(settings.width, settings.height);
+    let mut scene = scene.with_size(settings.width, settings.height);
+    scene.set_accel(a.accel.0);
     let out = render(&scene, &settings.job, a.quiet)?;
     interrupt::writing_outputs();
     outputs.write(&out.film, settings.exposure)?;
-    let summary = Summary::of(&a, &settings, &out);
+    let summary = Summary::of(&a, &settings, &out, scene.geometry());
     if let Some(p) = &a.stats_json {
         let mut s = serde_json::to_string(&summary)?;
         s.push('\n');
@@ -323,6 +330,10 @@ struct Summary {
     method: &'static str,
     mis: Option<MisMode>,
     backend: Backend,
+    /// The sphere search used: `flat` or `bvh`.
+    accel: &'static str,
+    /// Bytes of the hierarchy's nodes and leaf blocks (0 for the flat list).
+    bvh_bytes: usize,
     threads: usize,
     width: u32,
     height: u32,
@@ -344,7 +355,7 @@ struct Summary {
 }
 
 impl Summary {
-    fn of(a: &RenderArgs, s: &Settings, out: &Output) -> Summary {
+    fn of(a: &RenderArgs, s: &Settings, out: &Output, geo: &Geometry) -> Summary {
         let (_, _, total) = out.film.sample_counts();
         let pixels = (s.width as u64 * s.height as u64) as f64;
         let rays = out.rays;
@@ -354,6 +365,11 @@ impl Summary {
             method: job.method.name(),
             mis: (job.method == Method::Bdpt).then_some(job.mis),
             backend: job.backend,
+            accel: geo.accel().name(),
+            bvh_bytes: geo
+                .spheres()
+                .bvh()
+                .map_or(0, |b| b.stats().node_bytes + b.stats().leaf_bytes),
             threads: job.threads,
             width: s.width,
             height: s.height,
@@ -374,6 +390,14 @@ impl Summary {
             nee: job.pt.nee,
             bsdf_sampling: job.pt.sampling,
             max_depth: job.pt.max_depth,
+        }
+    }
+
+    /// The sphere search, with the hierarchy's size.
+    fn accel_text(&self) -> String {
+        match self.bvh_bytes {
+            0 => self.accel.to_string(),
+            b => format!("{} {:.1} KiB", self.accel, b as f64 / 1024.0),
         }
     }
 
@@ -401,11 +425,12 @@ impl Summary {
         let r = &self.rays;
         writeln!(
             err,
-            "{} ({}): {}×{}, {:.1} spp, {:.2} s ({cpu}), {:.3} M samples/s, rays: {} camera, {} \
+            "{} ({}, {}): {}×{}, {:.1} spp, {:.2} s ({cpu}), {:.3} M samples/s, rays: {} camera, {} \
              bounce, {} light, {} shadow ({:.1}% in full packets), {:.1} Mrays/s, {} invalid \
              samples -> {}",
             self.scene,
             self.method,
+            self.accel_text(),
             self.width,
             self.height,
             self.spp,

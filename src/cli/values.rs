@@ -4,6 +4,8 @@
 use clap::ValueEnum;
 use clap::builder::PossibleValue;
 
+use neumann_kernels::Accel;
+
 use crate::integrator::Method;
 use crate::integrator::mis::MisMode;
 use crate::material::Sampling;
@@ -33,6 +35,32 @@ value_enum!(Backend {
     Packet => "packet": "Eight rays per SIMD packet",
     Wide => "wide": "One ray against eight primitives per SIMD step",
 });
+
+/// `--accel`: the kernels' [`Accel`] (a type of another crate, hence the wrapper).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct AccelArg(pub Accel);
+
+impl ValueEnum for AccelArg {
+    fn value_variants<'a>() -> &'a [Self] {
+        &[
+            AccelArg(Accel::Auto),
+            AccelArg(Accel::Flat),
+            AccelArg(Accel::Bvh),
+        ]
+    }
+
+    fn to_possible_value(&self) -> Option<PossibleValue> {
+        let help = match self.0 {
+            Accel::Flat => "Every ray against every sphere, eight at a time".to_string(),
+            Accel::Bvh => "A bounding volume hierarchy of eight-wide nodes over the spheres".into(),
+            Accel::Auto => format!(
+                "The hierarchy from {} spheres up (the measured crossover), the flat list below",
+                Accel::CROSSOVER
+            ),
+        };
+        Some(PossibleValue::new(self.0.name()).help(help))
+    }
+}
 
 value_enum!(Method {
     Pt => "pt": "Path tracing: camera → light, next-event estimation + BSDF sampling by MIS",

@@ -12,7 +12,7 @@ mod shading;
 use std::path::Path;
 
 use glam::{DVec3, Vec3};
-use neumann_kernels::{Anchor, Geometry};
+use neumann_kernels::{Accel, Anchor, Geometry};
 
 pub use self::diagnostics::{SceneError, nearest};
 pub use self::shading::Hits;
@@ -121,6 +121,7 @@ impl Scene {
         for p in &desc.planes {
             geometry.push_plane(p.point.as_vec3(), p.normal.as_vec3());
         }
+        geometry.set_accel(Accel::Auto);
         let spheres = geometry.spheres();
         let sphere_err: Vec<PointErr> = (0..spheres.len())
             .map(|i| match spheres.anchor(i) {
@@ -227,6 +228,12 @@ impl Scene {
     /// The primitives as the kernels see them.
     pub fn geometry(&self) -> &Geometry {
         &self.geometry
+    }
+
+    /// Searches the spheres flat or through a hierarchy (every scene starts with
+    /// [`Accel::Auto`]); returns the choice made. The image does not change.
+    pub fn set_accel(&mut self, accel: Accel) -> Accel {
+        self.geometry.set_accel(accel)
     }
 
     pub fn lights(&self) -> &Lights {

@@ -5,7 +5,7 @@
 use std::time::Instant;
 
 use glam::Vec3;
-use neumann_kernels::{Geometry, Hit8, LANES, Ray, Ray8, RayBatch, wide::f32x8};
+use neumann_kernels::{Accel, Geometry, Hit8, LANES, Ray, Ray8, RayBatch, wide::f32x8};
 use rayon::prelude::*;
 
 use crate::rng::Rng;
@@ -261,6 +261,8 @@ pub fn agree(kernel: Kernel, a: &Output, b: &Output) -> bool {
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct Row {
     pub kernel: &'static str,
+    /// The sphere search used (`flat` or `bvh`; `auto` resolved).
+    pub accel: &'static str,
     pub spheres: usize,
     pub planes: usize,
     pub rays: &'static str,
@@ -277,6 +279,10 @@ pub struct Row {
     /// Fraction of rays that hit something (closest) or were blocked (any).
     pub hit_fraction: f64,
     pub agree: bool,
+    /// Build time of the hierarchy, in milliseconds (0 for the flat list).
+    pub build_ms: f64,
+    /// Bytes of the hierarchy (nodes and leaf blocks) per sphere (0 for the flat list).
+    pub bvh_bytes_per_sphere: f64,
 }
 
 /// Settings of one `bench` run.
@@ -298,10 +304,18 @@ pub fn measure(
     s: &Settings,
     spheres: usize,
     kernel: Kernel,
+    accel: Accel,
     budget: f64,
     pool: &rayon::ThreadPool,
 ) -> Row {
-    let geo = scene(spheres, s.planes, s.seed);
+    let mut geo = scene(spheres, s.planes, s.seed);
+    let t0 = Instant::now();
+    let accel = geo.set_accel(accel);
+    let build_ms = t0.elapsed().as_secs_f64() * 1e3;
+    let bvh_bytes_per_sphere = geo.spheres().bvh().map_or(0.0, |b| {
+        let st = b.stats();
+        (st.node_bytes + st.leaf_bytes) as f64 / st.spheres as f64
+    });
     let batches = rays(s.rays, kernel, s.n_rays, s.seed);
     let n: usize = batches.iter().map(RayBatch::len).sum();
     let layouts = [Backend::Scalar, Backend::Packet, Backend::Wide];
@@ -349,6 +363,7 @@ pub fn measure(
     let prims = (geo.spheres().len() + geo.planes().len()) as f64;
     Row {
         kernel: kernel.name(),
+        accel: accel.name(),
         spheres,
         planes: s.planes,
         rays: s.rays.name(),
@@ -361,6 +376,8 @@ pub fn measure(
         packet_gtests_per_core: packet * prims / 1e3 / s.threads as f64,
         hit_fraction,
         agree: ok,
+        build_ms: if accel == Accel::Bvh { build_ms } else { 0.0 },
+        bvh_bytes_per_sphere,
     }
 }
 
