@@ -228,17 +228,34 @@ fn chart(svg: &Path, rows: &[Row]) -> Result<()> {
         .iter()
         .filter(|r| r.kernel == first.kernel && r.threads == first.threads)
         .collect();
-    let line = |name: &str, colour: usize, f: fn(&Row) -> f64| Series {
-        name: name.into(),
-        points: pick.iter().map(|r| (r.spheres as f64, f(r))).collect(),
-        dashed: false,
-        colour,
-    };
-    let series = vec![
-        line("packet (8 rays × 1 primitive)", 1, |r| r.packet_mrays),
-        line("wide (1 ray × 8 primitives)", 2, |r| r.wide_mrays),
-        line("scalar", 0, |r| r.scalar_mrays),
+    // One series per layout and sphere search; the flat list's dashed beside a BVH's.
+    let mut accels: Vec<&str> = pick.iter().map(|r| r.accel).collect();
+    accels.dedup();
+    type Layout = (&'static str, usize, fn(&Row) -> f64);
+    let layouts: [Layout; 3] = [
+        ("packet (8 rays × 1 primitive)", 1, |r| r.packet_mrays),
+        ("wide (1 ray × 8 primitives)", 2, |r| r.wide_mrays),
+        ("scalar", 0, |r| r.scalar_mrays),
     ];
+    let mut series = Vec::new();
+    for &accel in &accels {
+        for (name, colour, f) in layouts {
+            series.push(Series {
+                name: if accels.len() > 1 {
+                    format!("{name}, {accel}")
+                } else {
+                    name.into()
+                },
+                points: pick
+                    .iter()
+                    .filter(|r| r.accel == accel)
+                    .map(|r| (r.spheres as f64, f(r)))
+                    .collect(),
+                dashed: accels.len() > 1 && accel == "flat",
+                colour,
+            });
+        }
+    }
     let title = format!(
         "{} hit, {} rays, {} planes, {} thread(s) — {}",
         first.kernel,
