@@ -142,7 +142,7 @@ impl Bvh {
                     continue;
                 }
                 match self.visit(n) {
-                    Visit::Leaf(blk) => block_intersect(blk, r, hit),
+                    Visit::Leaf(blk) => block_intersect::<false, _>(blk, r, hit),
                     Visit::Inner(node) => {
                         st.push_sorted(&mut scalar_children(&rb, node, hit.t));
                     }
@@ -203,7 +203,7 @@ impl Bvh {
                 }
             };
             if let Some(blk) = leaf
-                && block_intersect_wide(blk, &r8, &mut best, &mut prim)
+                && block_intersect_wide::<false, _>(blk, &r8, &mut best, &mut prim)
             {
                 bound = lane_min(best);
             }
@@ -261,38 +261,29 @@ impl Bvh {
                 }
                 let node = match self.visit(n) {
                     Visit::Leaf(blk) => {
-                        block_intersect8(blk, r, &mut hit.t, &mut hit.prim);
+                        block_intersect8::<false, _>(blk, r, &mut hit.t, &mut hit.prim);
                         continue;
                     }
                     Visit::Inner(node) => node,
                 };
-                let mut hits = [(0.0, 0); LANES];
-                let mut k = 0;
-                for (c, &child) in node.child.iter().enumerate() {
-                    if child == EMPTY {
-                        break;
-                    }
-                    let (tn, meets) = pb.hit(node, c, hit.t);
-                    let lanes = meets.to_bitmask();
-                    if lanes == 0 {
-                    } else if lanes.count_ones() <= SWITCH {
-                        for l in bits(lanes) {
-                            let mut h = hit.lane(l);
-                            self.intersect_single(child, &rays.lane(l), &mut h, single);
-                            hit.t.as_mut_array()[l] = h.t;
-                            hit.prim.as_mut_array()[l] = h.prim as i32;
+                let mut list = ChildList::default();
+                for (c, child) in children(node) {
+                    match meet(&pb, node, c, hit.t) {
+                        Meet::Packet(key) => list.push(key, child),
+                        Meet::Alone(lanes) => {
+                            for l in bits(lanes) {
+                                let mut h = hit.lane(l);
+                                self.intersect_single(child, &rays.lane(l), &mut h, single);
+                                hit.t.as_mut_array()[l] = h.t;
+                                hit.prim.as_mut_array()[l] = h.prim as i32;
+                            }
                         }
-                    } else {
-                        hits[k] = (
-                            lane_min(meets.select(tn, f32x8::splat(f32::INFINITY))),
-                            child,
-                        );
-                        k += 1;
+                        Meet::None => {}
                     }
                 }
-                st.push_sorted(&mut hits[..k]);
+                st.push_sorted(&mut list);
             }
-        })
+        });
     }
 
     /// Adds to `blocked` the lanes that hit a sphere in `(tmin, tmax)`, leaving out the
@@ -324,32 +315,54 @@ impl Bvh {
                 };
                 // Lanes already decided take no part (a NaN bound meets no box).
                 let bound = (*blocked | settled).select(nan, rays.tmax);
-                let mut hits = [(0.0, 0); LANES];
-                let mut k = 0;
-                for (c, &child) in node.child.iter().enumerate() {
-                    if child == EMPTY {
-                        break;
-                    }
-                    let (tn, meets) = pb.hit(node, c, bound);
-                    let lanes = meets.to_bitmask();
-                    if lanes == 0 {
-                    } else if lanes.count_ones() <= SWITCH {
-                        for l in bits(lanes) {
-                            if self.occluded_single(child, &rays.lane(l), single) {
-                                blocked.as_mut_array()[l] = f32::from_bits(u32::MAX);
+                let mut list = ChildList::default();
+                for (c, child) in children(node) {
+                    match meet(&pb, node, c, bound) {
+                        Meet::Packet(key) => list.push(key, child),
+                        Meet::Alone(lanes) => {
+                            for l in bits(lanes) {
+                                if self.occluded_single(child, &rays.lane(l), single) {
+                                    blocked.as_mut_array()[l] = f32::from_bits(u32::MAX);
+                                }
                             }
                         }
-                    } else {
-                        hits[k] = (
-                            lane_min(meets.select(tn, f32x8::splat(f32::INFINITY))),
-                            child,
-                        );
-                        k += 1;
+                        Meet::None => {}
                     }
                 }
-                st.push_sorted(&mut hits[..k]);
+                st.push_sorted(&mut list);
             }
-        })
+        });
+    }
+}
+
+/// The slots and references of `node`'s children.
+#[inline(always)]
+fn children(node: &Node) -> impl Iterator<Item = (usize, u32)> + '_ {
+    node.child
+        .iter()
+        .copied()
+        .enumerate()
+        .take_while(|&(_, child)| child != EMPTY)
+}
+
+/// How a packet meets one child box.
+enum Meet {
+    /// No lane meets it within its bound.
+    None,
+    /// At most [`SWITCH`] lanes (these bits) meet it: they go on alone.
+    Alone(u32),
+    /// More lanes meet it; the packet descends, the nearest lane entering at this distance.
+    Packet(f32),
+}
+
+/// How the packet meets child `c` of `node` within `(tmin, bound)`.
+#[inline(always)]
+fn meet(pb: &PacketBox, node: &Node, c: usize, bound: f32x8) -> Meet {
+    let (tn, meets) = pb.hit(node, c, bound);
+    match meets.to_bitmask() {
+        0 => Meet::None,
+        lanes if lanes.count_ones() <= SWITCH => Meet::Alone(lanes),
+        _ => Meet::Packet(lane_min(meets.select(tn, f32x8::splat(f32::INFINITY)))),
     }
 }
 
@@ -358,10 +371,7 @@ impl Bvh {
 #[inline(always)]
 fn scalar_children(rb: &RayBox, node: &Node, tmax: f32) -> ChildList {
     let mut list = ChildList::default();
-    for (c, &child) in node.child.iter().enumerate() {
-        if child == EMPTY {
-            break;
-        }
+    for (c, child) in children(node) {
         if let Some(t) = rb.hit(node, c, tmax) {
             list.push(t, child);
         }

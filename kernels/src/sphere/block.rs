@@ -79,9 +79,7 @@ impl Compact {
         blk.id.as_mut_array()[l] = id;
         blk.n += 1;
     }
-}
 
-impl Compact {
     /// One block holding `items` (at most eight), e.g. a hierarchy's leaf.
     pub(crate) fn leaf(items: &[Item]) -> Compact {
         assert!(items.len() <= LANES, "a leaf holds at most {LANES} spheres");
@@ -261,6 +259,28 @@ pub(crate) fn beats(t: f32, id: i32, best: f32, prim: i32) -> bool {
     t < best || (t == best && id < prim)
 }
 
+/// [`beats`] for a list searched in increasing id order before anything else (`FIRST`):
+/// a tie can then only be with a smaller id already taken, so the strict `<` alone
+/// applies the rule, and the packet kernel's hot loop saves the id compare.
+#[inline(always)]
+fn takes<const FIRST: bool>(t: f32, id: i32, best: f32, prim: i32) -> bool {
+    if FIRST {
+        t < best
+    } else {
+        beats(t, id, best, prim)
+    }
+}
+
+/// [`takes`], lane by lane.
+#[inline(always)]
+fn takes8<const FIRST: bool>(t: f32x8, id: i32x8, best: f32x8, prim: i32x8) -> f32x8 {
+    if FIRST {
+        t.simd_lt(best)
+    } else {
+        beats8(t, id, best, prim)
+    }
+}
+
 /// [`beats`], lane by lane.
 #[inline(always)]
 pub(crate) fn beats8(t: f32x8, id: i32x8, best: f32x8, prim: i32x8) -> f32x8 {
@@ -272,11 +292,11 @@ pub(crate) fn beats8(t: f32x8, id: i32x8, best: f32x8, prim: i32x8) -> f32x8 {
 
 /// The closest hit of one ray among a block's spheres, lane by lane, into `hit`.
 #[inline(always)]
-pub(crate) fn block_intersect<B: Block>(blk: &B, r: &Pre, hit: &mut Hit) {
+pub(crate) fn block_intersect<const FIRST: bool, B: Block>(blk: &B, r: &Pre, hit: &mut Hit) {
     for l in 0..blk.n().min(LANES) {
         if let Some(t) = blk.scalar(r, l) {
             let id = blk.id().as_array()[l];
-            if t > r.tmin && beats(t, id, hit.t, hit.prim as i32) {
+            if t > r.tmin && takes::<FIRST>(t, id, hit.t, hit.prim as i32) {
                 hit.t = t;
                 hit.prim = id as u32;
             }
@@ -292,11 +312,16 @@ pub(crate) fn block_occluded<B: Block>(blk: &B, r: &Pre, tmax: f32) -> bool {
 
 /// The closest hits of eight rays among a block's spheres, one sphere broadcast at a time.
 #[inline(always)]
-pub(crate) fn block_intersect8<B: Block>(blk: &B, r: &Pre8, best: &mut f32x8, prim: &mut i32x8) {
+pub(crate) fn block_intersect8<const FIRST: bool, B: Block>(
+    blk: &B,
+    r: &Pre8,
+    best: &mut f32x8,
+    prim: &mut i32x8,
+) {
     for l in 0..blk.n().min(LANES) {
         if let Some((pass, t)) = blk.packet(r, l) {
             let id = i32x8::splat(blk.id().as_array()[l]);
-            let take = pass & t.simd_gt(r.tmin) & beats8(t, id, *best, *prim);
+            let take = pass & t.simd_gt(r.tmin) & takes8::<FIRST>(t, id, *best, *prim);
             *best = take.select(t, *best);
             *prim = take.select(id, *prim);
         }
@@ -327,7 +352,7 @@ pub(crate) fn block_occluded8<B: Block>(
 /// One ray against all eight of a block's spheres at once; per-lane bests in `best`,
 /// `prim`, folded by [`reduce_closest`] afterwards. Returns whether any lane improved.
 #[inline(always)]
-pub(crate) fn block_intersect_wide<B: Block>(
+pub(crate) fn block_intersect_wide<const FIRST: bool, B: Block>(
     blk: &B,
     r: &Pre8,
     best: &mut f32x8,
@@ -336,7 +361,7 @@ pub(crate) fn block_intersect_wide<B: Block>(
     let Some((pass, t)) = blk.wide(r) else {
         return false;
     };
-    let take = pass & t.simd_gt(r.tmin) & beats8(t, *blk.id(), *best, *prim);
+    let take = pass & t.simd_gt(r.tmin) & takes8::<FIRST>(t, *blk.id(), *best, *prim);
     *best = take.select(t, *best);
     *prim = take.select(*blk.id(), *prim);
     take.any()
@@ -352,9 +377,9 @@ pub(crate) fn block_occluded_wide<B: Block>(blk: &B, r: &Pre8, tmax: f32x8) -> b
 // ---- the loops over a list of blocks ------------------------------------------------------
 
 #[inline(always)]
-pub(super) fn intersect_list<B: Block>(blocks: &[B], r: &Pre, hit: &mut Hit) {
+pub(super) fn intersect_list<const FIRST: bool, B: Block>(blocks: &[B], r: &Pre, hit: &mut Hit) {
     for blk in blocks {
-        block_intersect(blk, r, hit);
+        block_intersect::<FIRST, B>(blk, r, hit);
     }
 }
 
@@ -364,10 +389,10 @@ pub(super) fn occluded_list<B: Block>(blocks: &[B], r: &Pre, tmax: f32) -> bool 
 }
 
 #[inline(always)]
-pub(super) fn intersect8_list<B: Block>(blocks: &[B], r: &Pre8, hit: &mut Hit8) {
+pub(super) fn intersect8_list<const FIRST: bool, B: Block>(blocks: &[B], r: &Pre8, hit: &mut Hit8) {
     let (mut best, mut prim) = (hit.t, hit.prim);
     for blk in blocks {
-        block_intersect8(blk, r, &mut best, &mut prim);
+        block_intersect8::<FIRST, B>(blk, r, &mut best, &mut prim);
     }
     (hit.t, hit.prim) = (best, prim);
 }
@@ -388,11 +413,15 @@ pub(super) fn occluded8_list<B: Block>(
 }
 
 #[inline(always)]
-pub(super) fn intersect_wide_list<B: Block>(blocks: &[B], r: &Pre8, hit: &mut Hit) {
+pub(super) fn intersect_wide_list<const FIRST: bool, B: Block>(
+    blocks: &[B],
+    r: &Pre8,
+    hit: &mut Hit,
+) {
     let mut best = f32x8::splat(hit.t);
     let mut prim = i32x8::splat(hit.prim as i32);
     for blk in blocks {
-        block_intersect_wide(blk, r, &mut best, &mut prim);
+        block_intersect_wide::<FIRST, B>(blk, r, &mut best, &mut prim);
     }
     reduce_closest(best, prim, hit);
 }

@@ -189,9 +189,9 @@ impl Spheres {
         let r = Pre::new(ray);
         match &self.bvh {
             Some(bvh) => bvh.intersect(ray, &r, hit),
-            None => intersect_list(&self.compact, &r, hit),
+            None => intersect_list::<true, _>(&self.compact, &r, hit),
         }
-        intersect_list(&self.huge, &r, hit);
+        intersect_list::<false, _>(&self.huge, &r, hit);
     }
 
     /// Whether any sphere is hit in `(tmin, tmax)`; stops at the first one found.
@@ -211,12 +211,23 @@ impl Spheres {
     /// skipped as soon as no lane passes the pre-test.
     #[inline]
     pub fn intersect8(&self, rays: &Ray8, hit: &mut Hit8) {
-        let r = Pre8::new(rays);
-        match &self.bvh {
-            Some(bvh) => bvh.intersect8(rays, &r, hit),
-            None => intersect8_list(&self.compact, &r, hit),
+        if let Some(bvh) = &self.bvh {
+            *hit = self.intersect8_tree(bvh, rays, *hit);
+            return;
         }
-        intersect8_list(&self.huge, &r, hit);
+        let r = Pre8::new(rays);
+        intersect8_list::<true, _>(&self.compact, &r, hit);
+        intersect8_list::<false, _>(&self.huge, &r, hit);
+    }
+
+    /// [`Spheres::intersect8`] through the hierarchy: out of line and by value, so that
+    /// the flat path's loop keeps its registers (no local of it lives across the call).
+    #[inline(never)]
+    fn intersect8_tree(&self, bvh: &Bvh, rays: &Ray8, hit: Hit8) -> Hit8 {
+        let (r, mut hit) = (Pre8::new(rays), hit);
+        bvh.intersect8(rays, &r, &mut hit);
+        intersect8_list::<false, _>(&self.huge, &r, &mut hit);
+        hit
     }
 
     /// Adds to `blocked` the lanes that hit a sphere in `(tmin, tmax)`; returns as soon as
@@ -226,15 +237,28 @@ impl Spheres {
         if (*blocked | settled).all() {
             return;
         }
-        let r = Pre8::new(rays);
-        match &self.bvh {
-            Some(bvh) => bvh.occluded8(rays, &r, blocked, settled),
-            None => occluded8_list(&self.compact, &r, rays.tmax, blocked, settled),
+        if let Some(bvh) = &self.bvh {
+            *blocked = self.occluded8_tree(bvh, rays, *blocked, settled);
+            return;
         }
+        let r = Pre8::new(rays);
+        occluded8_list(&self.compact, &r, rays.tmax, blocked, settled);
         if (*blocked | settled).all() {
             return;
         }
         occluded8_list(&self.huge, &r, rays.tmax, blocked, settled);
+    }
+
+    /// [`Spheres::occluded8`] through the hierarchy, out of line and by value (see
+    /// [`Spheres::intersect8_tree`]).
+    #[inline(never)]
+    fn occluded8_tree(&self, bvh: &Bvh, rays: &Ray8, blocked: f32x8, settled: f32x8) -> f32x8 {
+        let (r, mut blocked) = (Pre8::new(rays), blocked);
+        bvh.occluded8(rays, &r, &mut blocked, settled);
+        if !(blocked | settled).all() {
+            occluded8_list(&self.huge, &r, rays.tmax, &mut blocked, settled);
+        }
+        blocked
     }
 
     // ---- one ray against 8 spheres at a time ("SoA primitives") ----------------------
@@ -245,9 +269,9 @@ impl Spheres {
         let r = Pre::new(ray).splat();
         match &self.bvh {
             Some(bvh) => bvh.intersect_wide(ray, hit),
-            None => intersect_wide_list(&self.compact, &r, hit),
+            None => intersect_wide_list::<true, _>(&self.compact, &r, hit),
         }
-        intersect_wide_list(&self.huge, &r, hit);
+        intersect_wide_list::<false, _>(&self.huge, &r, hit);
     }
 
     /// Whether any sphere is hit in `(tmin, tmax)`, eight spheres per step.
