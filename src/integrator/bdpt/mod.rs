@@ -34,6 +34,7 @@ pub mod reference;
 pub mod wavefront;
 
 use super::mis::MisMode;
+use crate::integrator::{TileJob, TileSamples};
 use crate::material::Sampling;
 use crate::scene::Scene;
 
@@ -70,6 +71,26 @@ impl Default for BdptConfig {
 pub struct Ctx<'a> {
     pub scene: &'a Scene,
     pub cfg: &'a BdptConfig,
+}
+
+impl<'a> Ctx<'a> {
+    /// Resets `out` for `job` and returns the tile's context, or `None` when the tile stays
+    /// empty: a light tracer in a scene without lights has no path to start.
+    pub fn begin_tile(
+        job: &TileJob<'a>,
+        cfg: &'a BdptConfig,
+        out: &mut TileSamples,
+    ) -> Option<Self> {
+        out.reset(job.tile, job.first, job.n);
+        out.light_paths = job.slots() as u64;
+        if job.scene.lights().is_empty() && cfg.light_only {
+            return None;
+        }
+        Some(Ctx {
+            scene: job.scene,
+            cfg,
+        })
+    }
 }
 
 /// Tag mixed into the seed of light subpaths, so they do not share streams with camera

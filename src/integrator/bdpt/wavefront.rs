@@ -70,14 +70,8 @@ thread_local! {
 /// Renders `job`'s samples by light tracing or BDPT into `out` (reset first). `None` if
 /// the render was stopped (checked between waves).
 pub fn render_tile(job: &TileJob, cfg: &BdptConfig, out: &mut TileSamples) -> Option<()> {
-    out.reset(job.tile, job.first, job.n);
-    out.light_paths = job.slots() as u64;
-    if job.scene.lights().is_empty() && cfg.light_only {
+    let Some(ctx) = Ctx::begin_tile(job, cfg, out) else {
         return Some(());
-    }
-    let ctx = Ctx {
-        scene: job.scene,
-        cfg,
     };
     SCRATCH.with(|sc| {
         let sc = &mut *sc.borrow_mut();
