@@ -56,6 +56,11 @@ pub(super) struct BenchArgs {
     /// to this SVG; a PNG is written beside it.
     #[arg(long)]
     plot: Option<PathBuf>,
+    /// Also write each sphere count's closest-hit case (spheres, rays and the reference's
+    /// hits) to DIR/spheres-N.bin, for timing a peer renderer on the same rays
+    /// (benches/embree/run.sh). Needs --planes 0.
+    #[arg(long, value_name = "DIR")]
+    export: Option<PathBuf>,
 }
 
 /// Most rays per bench scene (16 Mi rays hold 512 MiB in packets, plus the hits).
@@ -65,6 +70,9 @@ pub(super) fn run(a: BenchArgs) -> Result<i32> {
     check(&a)?;
     if let Some(p) = &a.plot {
         image_io::check_writable(p)?;
+    }
+    if let Some(dir) = &a.export {
+        export(dir, &a)?;
     }
     let cells = (a.spheres.len() * a.kernel.len() * a.threads.len() * a.accel.len()) as f64;
     let budget = a.seconds / cells;
@@ -124,6 +132,25 @@ pub(super) fn run(a: BenchArgs) -> Result<i32> {
     Ok(0)
 }
 
+/// Writes the `--export` files.
+fn export(dir: &Path, a: &BenchArgs) -> Result<()> {
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    let s = Settings {
+        spheres: a.spheres.clone(),
+        planes: 0,
+        rays: a.rays,
+        kernels: vec![Kernel::Closest],
+        threads: 1,
+        n_rays: a.n_rays,
+        seed: a.seed,
+    };
+    for &n in &a.spheres {
+        let path = dir.join(format!("spheres-{n}.bin"));
+        image_io::write_atomic(&path, &bench::export(n, &s))?;
+    }
+    Ok(())
+}
+
 /// The arguments' limits.
 fn check(a: &BenchArgs) -> Result<()> {
     if a.spheres.is_empty() {
@@ -139,6 +166,9 @@ fn check(a: &BenchArgs) -> Result<()> {
             a.planes,
             limits::MAX_PRIMITIVES
         );
+    }
+    if a.export.is_some() && a.planes != 0 {
+        bail!("--export needs --planes 0 (the exported scenes hold spheres only)");
     }
     if a.accel.is_empty() {
         bail!("--accel needs at least one of flat, bvh, auto");

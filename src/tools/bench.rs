@@ -381,6 +381,44 @@ pub fn measure(
     }
 }
 
+/// Version of the [`export`] format.
+pub const EXPORT_VERSION: u32 = 1;
+
+/// The closest-hit case of one scene size, for timing a peer renderer on the same spheres
+/// and rays (`benches/embree/`). Little-endian: the bytes `NEUMANNR`, u32 version, u32
+/// spheres, u32 rays; per sphere its centre and radius (4 × f32); per ray origin,
+/// direction, tmin, tmax (8 × f32); per ray the reference's closest hit (i32 sphere id, -1
+/// for none; f32 t). The scene has no planes: peers may have none.
+pub fn export(spheres: usize, s: &Settings) -> Vec<u8> {
+    let mut geo = scene(spheres, 0, s.seed);
+    geo.set_accel(Accel::Auto);
+    let batches = rays(s.rays, Kernel::Closest, s.n_rays, s.seed);
+    let n: usize = batches.iter().map(RayBatch::len).sum();
+    let mut out = Vec::with_capacity(20 + 16 * spheres + 40 * n);
+    out.extend_from_slice(b"NEUMANNR");
+    for v in [EXPORT_VERSION, spheres as u32, n as u32] {
+        out.extend_from_slice(&v.to_le_bytes());
+    }
+    let f = |out: &mut Vec<u8>, xs: &[f32]| xs.iter().for_each(|x| out.extend(x.to_le_bytes()));
+    let sp = geo.spheres();
+    for i in 0..sp.len() {
+        let c = sp.centre(i);
+        f(&mut out, &[c.x, c.y, c.z, sp.radius(i)]);
+    }
+    let all: Vec<Ray> = batches.iter().flat_map(|b| b.iter()).collect();
+    for r in &all {
+        let (o, d) = (r.origin, r.dir);
+        f(&mut out, &[o.x, o.y, o.z, d.x, d.y, d.z, r.tmin, r.tmax]);
+    }
+    for r in &all {
+        let h = geo.intersect(r);
+        let id = if h.is_hit() { h.prim as i32 } else { -1 };
+        out.extend(id.to_le_bytes());
+        f(&mut out, &[h.t]);
+    }
+    out
+}
+
 /// Peak rate of 8-wide fused multiply-adds on one core, in billions of f32x8 operations per
 /// second: twelve independent chains, enough to cover the FMA latency on every current core.
 pub fn peak_fma8_per_s() -> f64 {
