@@ -206,6 +206,11 @@ fn bad_bench_arguments_exit_2_with_a_message() {
             "more than 1048576 primitives",
         ),
         (vec!["bench", "--plot", "chart.png"], "--plot names the SVG"),
+        (vec!["bench", "--accel", "octree"], "invalid value"),
+        (
+            vec!["bench", "--export", "out"],
+            "--export needs --planes 0",
+        ),
         (vec!["frobnicate"], "unrecognized subcommand"),
     ] {
         let out = neumann(&args);
@@ -252,6 +257,88 @@ impl Drop for Scratch {
             let _ = std::fs::remove_dir_all(&self.0);
         }
     }
+}
+
+#[test]
+fn bench_export_writes_spheres_rays_and_hits() {
+    let d = scratch("export");
+    let out = neumann(&[
+        "bench",
+        "--spheres",
+        "3",
+        "--planes",
+        "0",
+        "--n-rays",
+        "16",
+        "--kernel",
+        "closest",
+        "--seconds",
+        "0.01",
+        "--export",
+        d.0.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let bytes = std::fs::read(d.0.join("spheres-3.bin")).unwrap();
+    assert_eq!(&bytes[..8], b"NEUMANNR");
+    let word = |i: usize| u32::from_le_bytes(bytes[i..i + 4].try_into().unwrap());
+    assert_eq!((word(8), word(12), word(16)), (1, 3, 16));
+    // Header, 3 spheres of 4 floats, 16 rays of 8 floats, 16 hits of (id, t).
+    assert_eq!(bytes.len(), 20 + 3 * 16 + 16 * 32 + 16 * 8);
+}
+
+/// The render summary's `accel` and hierarchy size, from `--stats-json`.
+fn accel_of(stats: &std::path::Path) -> (String, u64) {
+    let text = std::fs::read_to_string(stats).unwrap();
+    let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    (
+        v["accel"].as_str().unwrap().to_string(),
+        v["bvh_bytes"].as_u64().unwrap(),
+    )
+}
+
+#[test]
+fn render_through_the_bvh_or_the_flat_list_gives_the_same_image() {
+    let d = scratch("accel");
+    let scene = concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/many.toml");
+    let mut images = Vec::new();
+    for accel in ["flat", "bvh", "auto"] {
+        let (png, stats) = (
+            d.0.join(format!("{accel}.png")),
+            d.0.join(format!("{accel}.json")),
+        );
+        let out = neumann(&[
+            "render",
+            scene,
+            "--accel",
+            accel,
+            "--width",
+            "32",
+            "--height",
+            "20",
+            "--spp",
+            "2",
+            "--quiet",
+            "-o",
+            png.to_str().unwrap(),
+            "--stats-json",
+            stats.to_str().unwrap(),
+        ]);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let (used, bytes) = accel_of(&stats);
+        // many.toml's 1,024 spheres are above auto's crossover.
+        assert_eq!(used, if accel == "flat" { "flat" } else { "bvh" });
+        assert_eq!(bytes > 0, used == "bvh");
+        images.push(std::fs::read(&png).unwrap());
+    }
+    assert!(images.windows(2).all(|w| w[0] == w[1]), "the images differ");
 }
 
 fn scratch(name: &str) -> Scratch {
