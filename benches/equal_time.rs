@@ -15,6 +15,7 @@ use neumann::integrator::mis::MisMode;
 use neumann::integrator::pt::PtConfig;
 use neumann::metrics::{RELMSE_EPSILON, compare};
 use neumann::render::{Budget, Job, render};
+use neumann::sampler::{Filter, SamplerKind};
 use neumann::scene::Scene;
 use neumann::tracer::Backend;
 
@@ -59,6 +60,8 @@ fn job(method: Method, budget: Budget, seed: u64, scene: &Scene) -> Job {
         },
         mis: MisMode::Power,
         strategies: None,
+        sampler: SamplerKind::Independent,
+        filter: Filter::default(),
     }
 }
 

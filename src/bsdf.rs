@@ -10,9 +10,9 @@
 
 use std::f32::consts::TAU;
 
-use crate::lanes::rng::LaneRng;
 use crate::lanes::{F, I, Int, Lanes, M, Mask, Real, V, V3, lanes, math};
-use crate::material::{Material, Sampling, Transport};
+use crate::material::{Fresnel, Material, Sampling, Transport};
+use crate::sampler::{Draws, Slot};
 use crate::warp::{
     INV_PI, UNIFORM_HEMISPHERE_PDF, angle_between, cosine_hemisphere, facing, reflect, to_world,
     uniform_hemisphere,
@@ -34,6 +34,7 @@ pub struct MaterialParams {
     norm: f32,
     trunc: f32,
     ior: f32,
+    schlick: bool,
 }
 
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -68,10 +69,11 @@ impl MaterialParams {
                 colour: rgb(reflectance),
                 ..none
             },
-            Material::Glass { ior, tint } => MaterialParams {
+            Material::Glass { ior, tint, fresnel } => MaterialParams {
                 kind: Kind::Glass,
                 colour: rgb(tint),
                 ior,
+                schlick: fresnel == Fresnel::Schlick,
                 ..none
             },
         }
@@ -91,6 +93,8 @@ pub struct Bsdf<L: Lanes> {
     norm: F<L>,
     trunc: F<L>,
     ior: F<L>,
+    /// Glass lanes that use Schlick's reflectance.
+    schlick: M<L>,
 }
 
 /// A sampled direction.
@@ -156,13 +160,14 @@ impl<L: Lanes> Bsdf<L> {
     #[inline(always)]
     pub fn gather(table: &[MaterialParams], ids: I<L>) -> Self {
         let p = |l: usize| &table[ids.lane(l) as usize];
-        let kind = |k: Kind| {
+        let lanes_where = |f: &dyn Fn(&MaterialParams) -> bool| {
             let mut bits = 0u32;
             for l in 0..L::N {
-                bits |= ((p(l).kind == k) as u32) << l;
+                bits |= (f(p(l)) as u32) << l;
             }
             M::<L>::from_bitmask(bits)
         };
+        let kind = |k: Kind| lanes_where(&|m| m.kind == k);
         Bsdf {
             diffuse: kind(Kind::Diffuse),
             glossy: kind(Kind::Glossy),
@@ -178,6 +183,7 @@ impl<L: Lanes> Bsdf<L> {
             norm: lanes::<L>(|l| p(l).norm),
             trunc: lanes::<L>(|l| p(l).trunc),
             ior: lanes::<L>(|l| p(l).ior),
+            schlick: lanes_where(&|m| m.schlick),
         }
     }
 
@@ -275,7 +281,7 @@ impl<L: Lanes> Bsdf<L> {
         &self,
         wo: V<L>,
         n: V<L>,
-        rng: &mut LaneRng<L>,
+        rng: &mut Draws<L>,
         live: M<L>,
         mode: (Sampling, Transport),
     ) -> BsdfSample<L> {
@@ -311,12 +317,12 @@ impl<L: Lanes> Bsdf<L> {
         &self,
         wo: V<L>,
         n: V<L>,
-        rng: &mut LaneRng<L>,
+        rng: &mut Draws<L>,
         m: M<L>,
         sampling: Sampling,
     ) -> BsdfSample<L> {
         let (nf, cos_o) = facing::<L>(wo, n);
-        let u = [rng.f32_in(m), rng.f32_in(m)];
+        let u = rng.get2(Slot::BsdfDir, m);
         match sampling {
             Sampling::Importance => {
                 let l = cosine_hemisphere::<L>(u);
@@ -345,7 +351,7 @@ impl<L: Lanes> Bsdf<L> {
 
     /// A glossy direction drawn from the Gaussian lobe around the mirror direction of `wo`.
     #[inline(always)]
-    fn sample_lobe(&self, wo: V<L>, n: V<L>, rng: &mut LaneRng<L>, m: M<L>) -> BsdfSample<L> {
+    fn sample_lobe(&self, wo: V<L>, n: V<L>, rng: &mut Draws<L>, m: M<L>) -> BsdfSample<L> {
         let (nf, cos_o) = facing::<L>(wo, n);
         let r = reflect::<L>(wo, nf);
         let (local, found) = self.lobe_direction(rng, m);
@@ -370,18 +376,25 @@ impl<L: Lanes> Bsdf<L> {
     /// `sin θ / θ`, which leaves θ with density `∝ exp(-θ²/2σ²) sin θ`. Lanes draw until
     /// they accept (three numbers a try); `found` is clear in lanes that gave up.
     #[inline(always)]
-    pub(crate) fn lobe_direction(&self, rng: &mut LaneRng<L>, m: M<L>) -> (V<L>, M<L>) {
+    pub(crate) fn lobe_direction(&self, rng: &mut Draws<L>, m: M<L>) -> (V<L>, M<L>) {
         let mut pending = m;
         let mut dir = V3::zero();
-        for _ in 0..MAX_TRIES {
+        for k in 0..MAX_TRIES {
             if !pending.any() {
                 break;
             }
-            let u = rng.f32_in(pending);
+            // The first try takes the budget's numbers (θ and φ the direction's pair, the
+            // acceptance the lobe's number), later tries extra ones.
+            let ([u, v], accept) = if k == 0 {
+                rng.get2_around(Slot::BsdfDir, Slot::BsdfLobe, pending)
+            } else {
+                let u = rng.extra(pending);
+                let accept = rng.extra(pending);
+                ([u, rng.extra(pending)], accept)
+            };
             let theta = self.sigma * (c::<L>(-2.0) * math::ln_1p(-u * self.trunc)).sqrt();
-            let accept = rng.f32_in(pending);
             let (s, co) = math::sin_cos(theta);
-            let phi = c::<L>(TAU) * rng.f32_in(pending);
+            let phi = c::<L>(TAU) * v;
             let took = pending & ((accept * theta).le(s) | theta.eq(F::<L>::zero()));
             if took.any() {
                 let (sp, cp) = math::sin_cos(phi);
@@ -398,11 +411,11 @@ impl<L: Lanes> Bsdf<L> {
         &self,
         wo: V<L>,
         n: V<L>,
-        rng: &mut LaneRng<L>,
+        rng: &mut Draws<L>,
         m: M<L>,
     ) -> BsdfSample<L> {
         let (nf, _) = facing::<L>(wo, n);
-        let u = [rng.f32_in(m), rng.f32_in(m)];
+        let u = rng.get2(Slot::BsdfDir, m);
         let wi = to_world::<L>(uniform_hemisphere::<L>(u), nf);
         let f = self.eval(wo, wi, n, Sampling::Uniform).f;
         let cos = wi.dot(nf).max(F::<L>::zero());
@@ -424,7 +437,7 @@ impl<L: Lanes> Bsdf<L> {
         &self,
         wo: V<L>,
         n: V<L>,
-        rng: &mut LaneRng<L>,
+        rng: &mut Draws<L>,
         m: M<L>,
         transport: Transport,
     ) -> BsdfSample<L> {
@@ -437,10 +450,15 @@ impl<L: Lanes> Bsdf<L> {
         let co = cos_n.abs();
         let eta = eta_i / eta_t;
         let sin2_t = eta * eta * (one - co * co).max(F::<L>::zero());
-        let u = rng.f32_in(m);
+        let u = rng.get1(Slot::BsdfLobe, m);
         let tir = sin2_t.ge(one);
         let cos_t = (one - F::<L>::select(tir, F::<L>::zero(), sin2_t)).sqrt();
-        let reflects = tir | u.lt(fresnel::<L>(co, cos_t, eta_i, eta_t));
+        let mut r = fresnel::<L>(co, cos_t, eta_i, eta_t);
+        if (m & self.schlick).any() {
+            let s = schlick::<L>(self.ior, F::<L>::select(entering, co, cos_t));
+            r = F::<L>::select(self.schlick, s, r);
+        }
+        let reflects = tir | u.lt(r);
         let refracted = (-wo * eta + nf * (eta * co - cos_t)).normalize();
         let scale = match transport {
             Transport::Radiance => eta * eta,
@@ -465,7 +483,21 @@ fn delta<L: Lanes>(wi: V<L>, weight: V<L>) -> BsdfSample<L> {
     }
 }
 
-/// Unpolarised Fresnel reflectance of a dielectric interface.
+/// Schlick's approximation of a dielectric's reflectance, from the cosine on its outer
+/// (index 1) side.
+#[inline(always)]
+pub fn schlick<L: Lanes>(ior: F<L>, cos_outside: F<L>) -> F<L> {
+    let one = F::<L>::one();
+    let r0 = (ior - one) / (ior + one);
+    let r0 = r0 * r0;
+    let c = one - cos_outside;
+    let c2 = c * c;
+    r0 + (one - r0) * (c2 * c2 * c)
+}
+
+/// Fresnel reflectance of unpolarised light at a smooth dielectric interface: `cos_i`,
+/// `cos_t` the cosines on the incident and transmitted sides, `eta_i`, `eta_t` their
+/// indices.
 #[inline(always)]
 pub fn fresnel<L: Lanes>(cos_i: F<L>, cos_t: F<L>, eta_i: F<L>, eta_t: F<L>) -> F<L> {
     let rs = (eta_i * cos_i - eta_t * cos_t) / (eta_i * cos_i + eta_t * cos_t);

@@ -160,13 +160,24 @@ impl Camera {
     }
 }
 
+/// An image position: pixel `(ix, iy)` (possibly just off the image) and the position
+/// within it, `(fx, fy)` in [0, 1].
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Raster<L: Lanes> {
+    pub ix: I<L>,
+    pub iy: I<L>,
+    pub fx: F<L>,
+    pub fy: F<L>,
+}
+
 /// Points as the camera sees them ([`Camera::see`]).
 #[derive(Clone, Copy, Debug)]
 pub struct Seen<L: Lanes> {
     /// Lanes whose point projects into the image, beyond the near plane, with a shadow ray
     /// of positive length.
     pub ok: M<L>,
-    pub pixel: I<L>,
+    /// Where in the image it projects to.
+    pub raster: Raster<L>,
     /// From the point (pushed off its surface) to the eye, ending at the near plane.
     pub ray: Rays<L>,
     /// Squared distance from the eye, cosine at the camera, unit direction toward the eye.
@@ -195,15 +206,16 @@ impl Camera {
         F::<L>::one() / (F::<L>::splat(self.image_plane_area() as f32) * cos * cos * cos)
     }
 
-    /// Surface points `x` (normal `n`, offset bound `err`) as the camera sees them: the
-    /// pixel each projects to, and the shadow ray toward the eye. The ray runs from `x`,
+    /// Surface points `x` (normal `n`, offset bound `err`) as the camera sees them: where
+    /// each projects to (in the image, or within `margin` pixels of its edge), and the
+    /// shadow ray toward the eye. The ray runs from `x`,
     /// pushed off its surface toward the eye, aimed at the eye from there (aimed from `x`,
     /// it would pass the eye by up to the offset and cross a surface through the eye before
     /// reaching it), and stops at the near plane, where camera rays start: geometry
     /// between the near plane and the eye is invisible to the camera. It ends the origin's
     /// offset bound short of that.
     #[inline(always)]
-    pub fn see<L: Lanes>(&self, x: V<L>, n: V<L>, err: F<L>) -> Seen<L> {
+    pub fn see<L: Lanes>(&self, x: V<L>, n: V<L>, err: F<L>, margin: f64) -> Seen<L> {
         let dv = |v: DVec3| V3::broadcast(v.x, v.y, v.z);
         let (eye, fw) = (dv(self.eye), dv(self.forward));
         let (zero, one) = (D::<L>::zero(), D::<L>::one());
@@ -215,11 +227,12 @@ impl Camera {
         let px =
             v.dot(dv(self.right)) * inv * D::<L>::splat(self.px_per_x) + D::<L>::splat(0.5 * w);
         let py = D::<L>::splat(0.5 * h) - v.dot(dv(self.up)) * inv * D::<L>::splat(self.px_per_y);
-        let in_image = depth.gt(zero)
-            & px.ge(zero)
-            & py.ge(zero)
-            & px.lt(D::<L>::splat(w))
-            & py.lt(D::<L>::splat(h));
+        let (lo, mw, mh) = (
+            D::<L>::splat(-margin),
+            D::<L>::splat(w + margin),
+            D::<L>::splat(h + margin),
+        );
+        let in_image = depth.gt(zero) & px.ge(lo) & py.ge(lo) & px.lt(mw) & py.lt(mh);
         let beyond_near = !depth.le(D::<L>::splat(self.near));
         let d2 = v.length_squared();
         let inv_d = one / d2.sqrt();
@@ -229,13 +242,25 @@ impl Camera {
         let dist_o = to_o.length();
         let depth_o = -to_o.dot(fw);
         let tmax = L::narrow(dist_o - D::<L>::splat(self.near) * dist_o / depth_o) - err;
-        let pixel = I::<L>::from_fn(|l| {
-            let (x, y) = (px.lane(l), py.lane(l));
-            ((y as u32).min(self.height - 1) * self.width + (x as u32).min(self.width - 1)) as i32
-        });
+        // In the image, the pixel is clamped to it (a position that rounded onto the far
+        // edge stays on the last pixel); off it (with a margin), floored.
+        let cell = |v: f64, n: u32| {
+            let f = v.floor();
+            if v >= 0.0 && v < n as f64 {
+                (f as i32).min(n as i32 - 1)
+            } else {
+                f as i32
+            }
+        };
+        let raster = Raster {
+            ix: I::<L>::from_fn(|l| cell(px.lane(l), self.width)),
+            iy: I::<L>::from_fn(|l| cell(py.lane(l), self.height)),
+            fx: F::<L>::from_fn(|l| (px.lane(l) - px.lane(l).floor()) as f32),
+            fy: F::<L>::from_fn(|l| (py.lane(l) - py.lane(l).floor()) as f32),
+        };
         Seen {
             ok: L::mask_to_f(in_image & beyond_near) & tmax.gt(F::<L>::zero()),
-            pixel,
+            raster,
             ray: Rays {
                 o,
                 d: narrow3::<L>(to_o / dist_o),

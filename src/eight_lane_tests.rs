@@ -8,14 +8,15 @@ use std::sync::atomic::AtomicBool;
 
 use glam::Vec3;
 
+use crate::integrator::PixelSampling;
 use crate::integrator::bdpt::{self, BdptConfig};
 use crate::integrator::mis::MisMode;
 use crate::integrator::pt::{self, PtConfig};
 use crate::integrator::{StrategyRecord, Tile, TileJob, TileSamples};
-use crate::lanes::rng::{LaneRng, seeded_state};
 use crate::lanes::{F, I, Int, M, Mask, Real, V, V3, W1, W8};
 use crate::material::{Sampling, Transport};
 use crate::rng::Rng;
+use crate::sampler::{Draws, Filter, FilterKind, Sampler, SamplerKind};
 use crate::scene::Scene;
 use crate::tracer::{PacketTracer, ScalarTracer, Tracer};
 
@@ -168,9 +169,9 @@ impl Lane<'_> {
     }
 }
 
-/// Evaluating, and sampling (with each lane's own random stream, some lanes idle), every
-/// material kind in mixed lanes gives each lane what it gives alone, in both sampling
-/// modes and both transport directions; the streams advance alike.
+/// Evaluating, and sampling (with each lane's own sample and vertex, of every sampler, some
+/// lanes idle), every material kind in mixed lanes gives each lane what it gives alone, in
+/// both sampling modes and both transport directions; the streams advance alike.
 #[test]
 fn eight_lane_bsdfs_match_one_lane() {
     let scene = scene();
@@ -187,8 +188,12 @@ fn eight_lane_bsdfs_match_one_lane() {
         let b8 = scene.bsdfs::<W8>(I::<W8>::from_fn(|l| ids[l]));
         let e8 = b8.eval(v8(|l| wo[l]), v8(|l| wi[l]), v8(|l| n[l]), sampling);
         let p8 = b8.pdf(v8(|l| wo[l]), v8(|l| wi[l]), v8(|l| n[l]), sampling);
-        let seeds: [u64; 8] = std::array::from_fn(|l| round * 8 + l as u64);
-        let mut r8 = LaneRng::<W8>::from_fn(|l| seeded_state(seeds[l]));
+        // Each lane its own sample (pixel, index) and vertex, of each sampler in turn.
+        let sampler = Sampler::new(SamplerKind::ALL[round as usize % 3], round, 37);
+        let coords: [(u64, u64); 8] = std::array::from_fn(|l| (round * 8 + l as u64, l as u64 * 5));
+        let vertex: [i32; 8] = std::array::from_fn(|l| (round as i32 + l as i32 * 3) % 20);
+        let mut r8 = Draws::<W8>::new(&sampler, |l| coords[l]);
+        r8.set_vertex(I::<W8>::from_fn(|l| vertex[l]));
         let live8 = <M<W8> as Mask>::from_bitmask(live);
         let s8 = b8.sample(
             v8(|l| wo[l]),
@@ -197,7 +202,7 @@ fn eight_lane_bsdfs_match_one_lane() {
             live8,
             (sampling, transport),
         );
-        let after8 = r8.f32();
+        let after8 = r8.extra(<M<W8> as Mask>::from_bool(true));
         for l in 0..8 {
             let at = Lane {
                 l,
@@ -214,7 +219,8 @@ fn eight_lane_bsdfs_match_one_lane() {
                 p8,
                 b1.pdf(v1(wo[l]), v1(wi[l]), v1(n[l]), sampling),
             );
-            let mut r1 = LaneRng::<W1>::from_fn(|_| seeded_state(seeds[l]));
+            let mut r1 = Draws::<W1>::new(&sampler, |_| coords[l]);
+            r1.set_vertex(vertex[l]);
             let s1 = b1.sample(
                 v1(wo[l]),
                 v1(n[l]),
@@ -230,7 +236,7 @@ fn eight_lane_bsdfs_match_one_lane() {
                 at.f("sample rev_pdf", s8.rev_pdf, s1.rev_pdf);
                 at.m("sample delta", s8.delta, s1.delta);
             }
-            at.f("the next number drawn", after8, r1.f32());
+            at.f("the next number drawn", after8, r1.extra(true));
         }
     }
 }
@@ -308,7 +314,14 @@ fn eight_lane_camera_matches_one_lane() {
         let (o8, d8, cos8) =
             cam.rays::<W8>(F::<W8>::from_fn(|l| px[l]), F::<W8>::from_fn(|l| py[l]));
         let pdf8 = cam.pdf_w::<W8>(cos8);
-        let seen8 = cam.see::<W8>(v8(|l| y[l]), v8(|l| n[l]), F::<W8>::from_fn(|l| err[l]));
+        // A filter's margin beyond the image's edge, in every other round.
+        let margin = (round % 2) as f64 * 1.5;
+        let seen8 = cam.see::<W8>(
+            v8(|l| y[l]),
+            v8(|l| n[l]),
+            F::<W8>::from_fn(|l| err[l]),
+            margin,
+        );
         for l in 0..8 {
             let at = Lane {
                 l,
@@ -319,10 +332,13 @@ fn eight_lane_camera_matches_one_lane() {
             at.v("direction", d8, d1);
             at.f("cos", cos8, cos1);
             at.f("pdf_w", pdf8, cam.pdf_w::<W1>(cos1));
-            let seen1 = cam.see::<W1>(v1(y[l]), v1(n[l]), err[l]);
+            let seen1 = cam.see::<W1>(v1(y[l]), v1(n[l]), err[l], margin);
             at.m("seen", seen8.ok, seen1.ok);
             if seen1.ok {
-                at.i("pixel", seen8.pixel, seen1.pixel);
+                at.i("pixel x", seen8.raster.ix, seen1.raster.ix);
+                at.i("pixel y", seen8.raster.iy, seen1.raster.iy);
+                at.f("in pixel x", seen8.raster.fx, seen1.raster.fx);
+                at.f("in pixel y", seen8.raster.fy, seen1.raster.fy);
                 at.v("ray origin", seen8.ray.o, seen1.ray.o);
                 at.v("ray direction", seen8.ray.d, seen1.ray.d);
                 at.f("ray tmax", seen8.ray.tmax, seen1.ray.tmax);
@@ -404,7 +420,8 @@ fn by_target(t: &TileSamples) -> Vec<StrategyRecord> {
 /// Whole tiles (a full one and a ragged one at the image's corner) rendered by the
 /// wavefront integrators on the packet tracer hold exactly what the references give on
 /// the scalar tracer: path tracing with and without next-event estimation, light tracing,
-/// BDPT under every MIS heuristic and both sampling modes, with strategy records.
+/// BDPT under every MIS heuristic and both sampling modes, with strategy records; with
+/// every sampler and filter.
 #[test]
 fn eight_lane_wavefront_tiles_match_the_reference() {
     let scene = scene();
@@ -457,7 +474,17 @@ fn eight_lane_wavefront_tiles_match_the_reference() {
     ];
     // Whether each configuration found some light: the comparisons are not of zeros.
     let (mut lit_pt, mut lit_bdpt) = ([false; 2], [false; 4]);
-    for tile in tiles {
+    // Every sampler, each with another filter.
+    let samplings = [
+        (SamplerKind::Independent, FilterKind::Box),
+        (SamplerKind::Sobol, FilterKind::Tent),
+        (SamplerKind::Stratified, FilterKind::Gaussian),
+    ]
+    .map(|(kind, filter)| PixelSampling {
+        sampler: Sampler::new(kind, 77, 8),
+        filter: Filter::new(filter, None),
+    });
+    for (tile, sampling) in tiles.into_iter().flat_map(|t| samplings.map(|s| (t, s))) {
         let job = |tracer: &'static str| TileJob {
             scene: &scene,
             tracer: if tracer == "scalar" {
@@ -468,7 +495,7 @@ fn eight_lane_wavefront_tiles_match_the_reference() {
             tile,
             first: 3,
             n: 5,
-            seed: 77,
+            sampling,
             stop: &stop,
         };
         let (mut want, mut got) = (TileSamples::default(), TileSamples::default());
@@ -476,14 +503,26 @@ fn eight_lane_wavefront_tiles_match_the_reference() {
             pt::reference::render_tile(&job("scalar"), cfg, &mut want).expect("not stopped");
             pt::wavefront::render_tile(&job("packet"), cfg, &mut got).expect("not stopped");
             *lit |= want.values.iter().any(|v| *v != Vec3::ZERO);
-            assert_eq!(tile_bits(&got), tile_bits(&want), "PT {cfg:?} on {tile:?}");
+            assert_eq!(
+                tile_bits(&got),
+                tile_bits(&want),
+                "PT {cfg:?} {sampling:?} {tile:?}"
+            );
         }
         for (cfg, lit) in bdpts.iter().zip(&mut lit_bdpt) {
             bdpt::reference::render_tile(&job("scalar"), cfg, &mut want).expect("not stopped");
             bdpt::wavefront::render_tile(&job("packet"), cfg, &mut got).expect("not stopped");
             *lit |= want.splats.iter().any(|s| s.value != Vec3::ZERO);
-            assert_eq!(tile_bits(&got), tile_bits(&want), "{cfg:?} on {tile:?}");
-            assert_eq!(by_target(&got), by_target(&want), "{cfg:?} on {tile:?}");
+            assert_eq!(
+                tile_bits(&got),
+                tile_bits(&want),
+                "{cfg:?} {sampling:?} {tile:?}"
+            );
+            assert_eq!(
+                by_target(&got),
+                by_target(&want),
+                "{cfg:?} {sampling:?} {tile:?}"
+            );
         }
     }
     assert_eq!((lit_pt, lit_bdpt), ([true; 2], [true; 4]));

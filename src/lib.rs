@@ -21,6 +21,7 @@ pub mod num;
 pub mod offset;
 pub mod render;
 pub mod rng;
+pub mod sampler;
 pub mod scene;
 pub mod spawn;
 pub mod tools;

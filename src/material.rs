@@ -115,8 +115,22 @@ pub enum Material {
     Glossy { albedo: Vec3, lobe: GaussianLobe },
     /// A perfect mirror.
     Mirror { reflectance: Vec3 },
-    /// A smooth dielectric with exact Fresnel reflectance.
-    Glass { ior: f32, tint: Vec3 },
+    /// A smooth dielectric: Fresnel reflectance exactly, or by Schlick's approximation.
+    Glass {
+        ior: f32,
+        tint: Vec3,
+        fresnel: Fresnel,
+    },
+}
+
+/// How glass computes its reflectance.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Fresnel {
+    /// The Fresnel equations for unpolarised light.
+    #[default]
+    Exact,
+    /// Schlick's `R₀ + (1 - R₀)(1 - cos θ)⁵`, θ the angle on the outer side (smallpt's).
+    Schlick,
 }
 
 /// One sampled direction.

@@ -4,25 +4,28 @@
 
 use crate::lanes::W1;
 use crate::lanes::rng::{LaneRng, seeded_state, stream_state};
+use crate::sampler::Draws;
 
 /// A seeded random stream.
 #[derive(Clone, Debug)]
-pub struct Rng(LaneRng<W1>);
+pub struct Rng(Draws<W1>);
 
 impl Rng {
     /// A stream for one seed.
     pub fn seeded(seed: u64) -> Self {
-        Rng(LaneRng::from_fn(|_| seeded_state(seed)))
+        Rng(Draws::independent(LaneRng::from_fn(|_| seeded_state(seed))))
     }
 
     /// The stream identified by `(seed, a, b)`, e.g. (scene seed, pixel, sample index).
     pub fn stream(seed: u64, a: u64, b: u64) -> Self {
-        Rng(LaneRng::from_fn(|_| stream_state(seed, a, b)))
+        Rng(Draws::independent(LaneRng::from_fn(|_| {
+            stream_state(seed, a, b)
+        })))
     }
 
     /// Uniform in [0, 1), 24 random bits.
     pub fn f32(&mut self) -> f32 {
-        self.0.f32()
+        self.0.extra(true)
     }
 
     /// Uniform in [lo, hi).
@@ -32,11 +35,11 @@ impl Rng {
 
     /// Uniform integer in [0, n) (Lemire's multiply-shift; bias below 2^-64 · n).
     pub fn below(&mut self, n: usize) -> usize {
-        ((self.0.next_word() as u128 * n as u128) >> 64) as usize
+        ((self.0.rng.next_word() as u128 * n as u128) >> 64) as usize
     }
 
-    /// The stream as one lane, for shading code.
-    pub fn lane(&mut self) -> &mut LaneRng<W1> {
+    /// The stream as one lane of independent draws, for shading code.
+    pub fn lane(&mut self) -> &mut Draws<W1> {
         &mut self.0
     }
 }

@@ -9,7 +9,7 @@ use glam::{DVec3, Vec3};
 use neumann::integrator::mis::{self, EmitterHit, End, MisMode, NextEvent, SubpathMis};
 use neumann::lanes::W1;
 use neumann::light::{LightDesc, Lights};
-use neumann::material::{GaussianLobe, Material, Sampling};
+use neumann::material::{Fresnel, GaussianLobe, Material, Sampling};
 use neumann::rng::Rng;
 
 /// A path x0 (eye) .. xk (on the light): positions, normals, materials (None for the eye
@@ -42,6 +42,7 @@ fn random_material(r: &mut Rng) -> Material {
         _ => Material::Glass {
             ior: 1.5,
             tint: Vec3::ONE,
+            fresnel: Fresnel::Exact,
         },
     }
 }

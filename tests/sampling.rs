@@ -9,7 +9,7 @@ use common::{chi2, chi2_z};
 use glam::{DVec3, Vec3};
 use neumann::lanes::W1;
 use neumann::light::{LightDesc, Lights};
-use neumann::material::{GaussianLobe, Material, Sampling, Transport, fresnel};
+use neumann::material::{Fresnel, GaussianLobe, Material, Sampling, Transport, fresnel};
 use neumann::rng::Rng;
 use neumann::warp;
 
@@ -457,22 +457,30 @@ fn sphere_light_sampling_fits_from_outside_and_inside() {
     }
 }
 
+/// Glass reflects with the Fresnel reflectance (exact, or Schlick's for smallpt's glass) and
+/// refracts by Snell's law.
 #[test]
 fn glass_chooses_reflection_with_fresnel_probability_and_obeys_snell() {
     let n = Vec3::Y;
     let ior = 1.5f32;
-    let m = Material::Glass {
-        ior,
-        tint: Vec3::ONE,
-    };
     let mut counts = Vec::new();
     let mut prob = Vec::new();
     // Cases where both outcomes are possible (total internal reflection carries no test).
     let mut informative = 0;
     let k = 20_000u64;
+    let cases = 24.0;
     let mut rng = Rng::seeded(21);
-    for deg in [0.0f32, 20.0, 40.0, 60.0, 75.0, 85.0] {
-        for inside in [false, true] {
+    for (deg, inside, kind) in [0.0f32, 20.0, 40.0, 60.0, 75.0, 85.0]
+        .into_iter()
+        .flat_map(|d| [(d, false), (d, true)])
+        .flat_map(|(d, i)| [(d, i, Fresnel::Exact), (d, i, Fresnel::Schlick)])
+    {
+        let m = Material::Glass {
+            ior,
+            tint: Vec3::ONE,
+            fresnel: kind,
+        };
+        {
             let a = deg.to_radians();
             let wo = if inside {
                 Vec3::new(a.sin(), -a.cos(), 0.0) // leaving the glass: below the surface
@@ -485,7 +493,14 @@ fn glass_chooses_reflection_with_fresnel_probability_and_obeys_snell() {
             let f = if sin2_t >= 1.0 {
                 1.0
             } else {
-                fresnel(c, (1.0 - sin2_t).sqrt(), eta_i, eta_t)
+                let cos_t = (1.0 - sin2_t).sqrt();
+                match kind {
+                    Fresnel::Exact => fresnel(c, cos_t, eta_i, eta_t),
+                    Fresnel::Schlick => {
+                        let r0 = ((ior - 1.0) / (ior + 1.0)).powi(2);
+                        r0 + (1.0 - r0) * (1.0 - if inside { cos_t } else { c }).powi(5)
+                    }
+                }
             };
             let mut refl = 0u64;
             for _ in 0..k {
@@ -539,16 +554,16 @@ fn glass_chooses_reflection_with_fresnel_probability_and_obeys_snell() {
             }
             counts.push(refl);
             counts.push(k - refl);
-            prob.push(f as f64 / 12.0);
-            prob.push((1.0 - f as f64) / 12.0);
+            prob.push(f as f64 / cases);
+            prob.push((1.0 - f as f64) / cases);
         }
     }
-    let total = k * 12;
+    let total = k * cases as u64;
     let (c2, _) = chi2(&counts, &prob, total);
     // Independent binomials, one degree of freedom each that can vary.
     assert_eq!(
-        informative, 9,
-        "expected 3 total-internal-reflection cases of 12"
+        informative, 18,
+        "expected 6 total-internal-reflection cases of 24"
     );
     let z = chi2_z(c2, informative as f64);
     println!("glass: chi2 {c2:.1}, z = {z:.2}");

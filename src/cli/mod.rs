@@ -15,6 +15,7 @@ mod values;
 use anyhow::{Result, bail};
 use clap::{Parser, Subcommand};
 
+use crate::sampler::{Filter, FilterKind};
 use crate::scene::{Scene, limits};
 
 #[derive(Parser, Debug)]
@@ -117,4 +118,21 @@ fn check_spp(n: u32) -> Result<u32> {
 /// Whether `x` is a positive finite number (false for NaN).
 fn positive_finite(x: f64) -> bool {
     x > 0.0 && x.is_finite()
+}
+
+/// The filter `--filter` and `--filter-radius` ask for, over the scene's `file`.
+fn filter_of(kind: Option<FilterKind>, radius: Option<f32>, file: Filter) -> Result<Filter> {
+    if let Some(r) = radius
+        && !(positive_finite(r as f64) && r as f64 <= limits::MAX_FILTER_RADIUS)
+    {
+        bail!(
+            "--filter-radius must be a positive number of pixels up to {}, got {r}",
+            limits::MAX_FILTER_RADIUS
+        );
+    }
+    Ok(match (kind, radius) {
+        (Some(k), r) => Filter::new(k, r),
+        (None, Some(r)) => Filter::new(file.kind, Some(r)),
+        (None, None) => file,
+    })
 }

@@ -20,6 +20,7 @@ use crate::integrator::pt::PtConfig;
 use crate::integrator::{Method, RayCounts, strategy_of};
 use crate::material::Sampling;
 use crate::render::{self, Budget, Job, Output};
+use crate::sampler::{FilterKind, SamplerKind};
 use crate::scene::{Scene, limits};
 use crate::tracer::Backend;
 
@@ -93,6 +94,18 @@ pub(super) struct RenderArgs {
     /// How diffuse and glossy BSDFs draw directions.
     #[arg(long, value_enum, default_value_t = Sampling::Importance)]
     bsdf_sampling: Sampling,
+    /// Where the samples' numbers come from [default: the scene's render.sampler, else
+    /// independent].
+    #[arg(long, value_enum)]
+    sampler: Option<SamplerKind>,
+    /// Pixel filter, by filter importance sampling [default: the scene's render.filter,
+    /// else box].
+    #[arg(long, value_enum)]
+    filter: Option<FilterKind>,
+    /// The filter's radius in pixels [default: the scene's render.filter_radius, else box
+    /// 0.5, tent 1, gaussian 1.5 (standard deviation radius/3)].
+    #[arg(long, allow_hyphen_values = true)]
+    filter_radius: Option<f32>,
     /// PNG exposure in stops [default: the scene's render.exposure].
     #[arg(long, allow_hyphen_values = true)]
     exposure: Option<f32>,
@@ -172,6 +185,8 @@ impl Settings {
             },
             mis: a.mis,
             strategies: a.strategies.as_ref().map(|_| STRATEGY_MAX_LEN),
+            sampler: a.sampler.unwrap_or(file.sampler),
+            filter: super::filter_of(a.filter, a.filter_radius, file.filter)?,
         };
         Ok(Settings {
             width,
@@ -352,6 +367,9 @@ struct Summary {
     nee: bool,
     bsdf_sampling: Sampling,
     max_depth: u32,
+    sampler: &'static str,
+    filter: &'static str,
+    filter_radius: f32,
 }
 
 impl Summary {
@@ -390,6 +408,9 @@ impl Summary {
             nee: job.pt.nee,
             bsdf_sampling: job.pt.sampling,
             max_depth: job.pt.max_depth,
+            sampler: job.sampler.name(),
+            filter: job.filter.kind.name(),
+            filter_radius: job.filter.radius,
         }
     }
 
@@ -425,12 +446,15 @@ impl Summary {
         let r = &self.rays;
         writeln!(
             err,
-            "{} ({}, {}): {}×{}, {:.1} spp, {:.2} s ({cpu}), {:.3} M samples/s, rays: {} camera, {} \
+            "{} ({}, {}, {} sampler, {} filter {} px): {}×{}, {:.1} spp, {:.2} s ({cpu}), {:.3} M samples/s, rays: {} camera, {} \
              bounce, {} light, {} shadow ({:.1}% in full packets), {:.1} Mrays/s, {} invalid \
              samples -> {}",
             self.scene,
             self.method,
             self.accel_text(),
+            self.sampler,
+            self.filter,
+            self.filter_radius,
             self.width,
             self.height,
             self.spp,

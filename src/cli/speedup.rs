@@ -12,6 +12,7 @@ use crate::image_io;
 use crate::integrator::Method;
 use crate::integrator::mis::MisMode;
 use crate::integrator::pt::PtConfig;
+use crate::sampler::SamplerKind;
 use crate::scene::Scene;
 use crate::tools::speedup;
 use crate::tracer::Backend;
@@ -64,6 +65,9 @@ pub(super) struct SpeedupArgs {
     /// Longest path in segments [default: the scene's].
     #[arg(long)]
     max_depth: Option<u32>,
+    /// Where the samples' numbers come from.
+    #[arg(long, value_enum, default_value_t = SamplerKind::Independent)]
+    sampler: SamplerKind,
     /// Next-event estimation (path tracing only).
     #[arg(long, value_enum, default_value_t = OnOff::On)]
     nee: OnOff,
@@ -124,6 +128,7 @@ pub(super) fn run(a: SpeedupArgs) -> Result<i32> {
         threads,
         backends: a.backends.clone(),
         rounds: a.rounds,
+        sampler: a.sampler,
     };
     let scene = scene.with_size(w, h);
     let bar = (!a.quiet && std::io::stderr().is_terminal()).then(|| {

@@ -9,8 +9,45 @@ use std::sync::atomic::{AtomicBool, Ordering};
 
 use glam::Vec3;
 
+use crate::lanes::{F, Lanes, M, Mask, Real, lanes};
+use crate::sampler::{Draws, Filter, Sampler, Slot};
 use crate::scene::Scene;
 use crate::tracer::Tracer;
+
+/// How a render's samples draw their numbers, and where in their pixels they fall.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PixelSampling {
+    pub sampler: Sampler,
+    pub filter: Filter,
+}
+
+impl PixelSampling {
+    /// Independent numbers and the pixel's own box: the default.
+    pub fn independent(seed: u64) -> PixelSampling {
+        PixelSampling {
+            sampler: Sampler::independent(seed),
+            filter: Filter::default(),
+        }
+    }
+}
+
+/// Samples `at(l)` start at the camera: their draws, and the image positions they look
+/// through (the pixel's centre, offset by the filter).
+#[inline(always)]
+pub(crate) fn camera_sample<L: Lanes>(
+    ps: &PixelSampling,
+    at: impl Fn(usize) -> pt::SampleAt,
+) -> (Draws<L>, F<L>, F<L>) {
+    let mut draws = Draws::<L>::new(&ps.sampler, |l| {
+        let a = at(l);
+        (a.pixel, a.index)
+    });
+    let [u, v] = draws.get2(Slot::Camera, M::<L>::from_bool(true));
+    let f = &ps.filter;
+    let x = lanes::<L>(|l| at(l).x as f32 + 0.5) + lanes::<L>(|l| f.offset(u.lane(l)));
+    let y = lanes::<L>(|l| at(l).y as f32 + 0.5) + lanes::<L>(|l| f.offset(v.lane(l)));
+    (draws, x, y)
+}
 
 /// A tile's samples to render: which, of which scene, with which tracer.
 #[derive(Clone, Copy)]
@@ -21,7 +58,7 @@ pub struct TileJob<'a> {
     /// Samples `first .. first + n` of every pixel.
     pub first: u32,
     pub n: u32,
-    pub seed: u64,
+    pub sampling: PixelSampling,
     /// Raised to stop the render (checked between waves, or between pixels).
     pub stop: &'a AtomicBool,
 }

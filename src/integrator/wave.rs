@@ -8,6 +8,7 @@ use neumann_kernels::{Appender, LANES};
 
 use crate::lanes::rng::{LaneRng, Word8};
 use crate::lanes::{F64x8, V3, W8};
+use crate::sampler::Draws;
 
 /// A value of eight lanes whose chosen lanes can be appended to a list of packets.
 pub trait Packed: Copy + Default {
@@ -62,6 +63,21 @@ impl Packed for LaneRng<W8> {
     fn append(&self, cur: &mut Self, next: &mut Self, a: &Appender) {
         for k in 0..4 {
             self.s[k].append(&mut cur.s[k], &mut next.s[k], a);
+        }
+    }
+}
+
+impl Packed for Draws<W8> {
+    /// The lanes' streams and coordinates; the sampler's kind and strata are the render's.
+    #[inline(always)]
+    fn append(&self, cur: &mut Self, next: &mut Self, a: &Appender) {
+        self.rng.append(&mut cur.rng, &mut next.rng, a);
+        self.key.append(&mut cur.key, &mut next.key, a);
+        self.index.append(&mut cur.index, &mut next.index, a);
+        self.vertex.append(&mut cur.vertex, &mut next.vertex, a);
+        for d in [cur, next] {
+            d.kind = self.kind;
+            d.strata = self.strata;
         }
     }
 }

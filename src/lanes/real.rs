@@ -12,7 +12,7 @@ use std::ops::{
 };
 
 use neumann_kernels::math::FUSED_MUL_ADD;
-use wide::{f32x8, i32x8};
+use wide::{f32x8, i8x32, i16x16, i32x8, u32x8};
 
 /// A lane mask: one flag per lane (a `bool` at width 1, all bits of a lane at width 8).
 pub trait Mask:
@@ -137,6 +137,12 @@ pub trait Int:
     fn lt(self, o: Self) -> Self::Mask;
     fn gt(self, o: Self) -> Self::Mask;
     fn select(m: Self::Mask, a: Self, b: Self) -> Self;
+    /// The lanes as 32-bit words, for hashing: wrapping sum and product, a logical
+    /// shift right, the bits in reverse order.
+    fn wrapping_add(self, o: Self) -> Self;
+    fn wrapping_mul(self, o: Self) -> Self;
+    fn shr_logical(self, k: i32) -> Self;
+    fn reverse_bits(self) -> Self;
 }
 
 // ---- one lane ---------------------------------------------------------------------------
@@ -356,6 +362,26 @@ impl Int for i32 {
     fn select(m: bool, a: i32, b: i32) -> i32 {
         if m { a } else { b }
     }
+
+    #[inline(always)]
+    fn wrapping_add(self, o: i32) -> i32 {
+        i32::wrapping_add(self, o)
+    }
+
+    #[inline(always)]
+    fn wrapping_mul(self, o: i32) -> i32 {
+        i32::wrapping_mul(self, o)
+    }
+
+    #[inline(always)]
+    fn shr_logical(self, k: i32) -> i32 {
+        ((self as u32) >> k) as i32
+    }
+
+    #[inline(always)]
+    fn reverse_bits(self) -> i32 {
+        i32::reverse_bits(self)
+    }
 }
 
 // ---- eight lanes ------------------------------------------------------------------------
@@ -565,5 +591,54 @@ impl Int for i32x8 {
     fn select(m: f32x8, a: i32x8, b: i32x8) -> i32x8 {
         let m: i32x8 = wide::bytemuck::cast(m);
         m.select(a, b)
+    }
+
+    #[inline(always)]
+    fn wrapping_add(self, o: i32x8) -> i32x8 {
+        self + o
+    }
+
+    #[inline(always)]
+    fn wrapping_mul(self, o: i32x8) -> i32x8 {
+        self * o
+    }
+
+    #[inline(always)]
+    fn shr_logical(self, k: i32) -> i32x8 {
+        let u: u32x8 = wide::bytemuck::cast(self);
+        wide::bytemuck::cast(u >> k as u32)
+    }
+
+    /// Byte order reversed in each lane by a byte shuffle, then each byte's nibbles
+    /// reversed through two 16-entry tables.
+    #[inline(always)]
+    fn reverse_bits(self) -> i32x8 {
+        const fn rev4(n: i8) -> i8 {
+            ((n & 1) << 3) | ((n & 2) << 1) | ((n & 4) >> 1) | ((n & 8) >> 3)
+        }
+        const HALF: [i8; 16] = {
+            let mut t = [0i8; 16];
+            let mut k = 0;
+            while k < 16 {
+                t[k] = (4 * (k / 4) + 3 - k % 4) as i8;
+                k += 1;
+            }
+            t
+        };
+        let table = |shift: u32| {
+            i8x32::new(std::array::from_fn(|k| {
+                ((rev4((k % 16) as i8) as u8) << shift) as i8
+            }))
+        };
+        let order = i8x32::new(std::array::from_fn(|k| HALF[k % 16]));
+        let b: i8x32 = wide::bytemuck::cast(self);
+        let b = b.swizzle_half(order);
+        let nibble = i8x32::splat(0x0f);
+        let lo = b & nibble;
+        let hi16: i16x16 = wide::bytemuck::cast(b);
+        let hi: i8x32 = wide::bytemuck::cast(hi16 >> 4);
+        let hi = hi & nibble;
+        let r = table(4).swizzle_half(lo) | table(0).swizzle_half(hi);
+        wide::bytemuck::cast(r)
     }
 }

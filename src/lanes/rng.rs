@@ -164,7 +164,7 @@ impl Word for Word8 {
 }
 
 /// SplitMix64's finaliser: a bijective 64-bit mix, used to hash stream coordinates.
-fn mix(mut z: u64) -> u64 {
+pub(crate) fn mix(mut z: u64) -> u64 {
     z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
     z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
     z ^ (z >> 31)

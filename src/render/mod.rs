@@ -13,7 +13,8 @@ use crate::film::Film;
 use crate::integrator::bdpt::{self, BdptConfig};
 use crate::integrator::mis::MisMode;
 use crate::integrator::pt::{self, PtConfig};
-use crate::integrator::{Method, RayCounts, Tile, TileJob, TileSamples};
+use crate::integrator::{Method, PixelSampling, RayCounts, Tile, TileJob, TileSamples};
+use crate::sampler::{Filter, Sampler, SamplerKind};
 use crate::scene::Scene;
 use crate::tracer::{Backend, Tracer};
 
@@ -50,6 +51,9 @@ pub struct Job {
     pub mis: MisMode,
     /// Keep one image per BDPT strategy of paths up to this many segments.
     pub strategies: Option<u32>,
+    /// Where the samples' numbers come from, and how they spread over their pixels.
+    pub sampler: SamplerKind,
+    pub filter: Filter,
 }
 
 impl Job {
@@ -64,7 +68,26 @@ impl Job {
             pt,
             mis: MisMode::Power,
             strategies: None,
+            sampler: SamplerKind::Independent,
+            filter: Filter::default(),
         }
+    }
+
+    /// The samples' numbers and filter. The stratified sampler stratifies over the
+    /// job's samples per pixel, which a time budget does not fix.
+    pub fn sampling(&self) -> anyhow::Result<PixelSampling> {
+        let spp = match (self.budget, self.sampler) {
+            (Budget::Spp(n), _) => n,
+            (Budget::Seconds(_), SamplerKind::Stratified) => anyhow::bail!(
+                "the stratified sampler needs a sample count to stratify over: give --spp, \
+                 not --time"
+            ),
+            (Budget::Seconds(_), _) => 1,
+        };
+        Ok(PixelSampling {
+            sampler: Sampler::new(self.sampler, self.seed, spp),
+            filter: self.filter,
+        })
     }
 
     fn bdpt_config(&self) -> BdptConfig {
@@ -162,6 +185,7 @@ pub fn render_observed(
     let pass = Pass {
         scene,
         job,
+        sampling: job.sampling()?,
         tracer: tracer.as_ref(),
         bdpt: job.bdpt_config(),
         tiles: tiles(w, h),
@@ -257,6 +281,7 @@ fn pass_size(budget: Budget, spp: u32, elapsed: f64) -> u32 {
 struct Pass<'a> {
     scene: &'a Scene,
     job: &'a Job,
+    sampling: PixelSampling,
     tracer: &'a dyn Tracer,
     bdpt: BdptConfig,
     tiles: Vec<Tile>,
@@ -300,7 +325,7 @@ impl Pass<'_> {
             tile,
             first,
             n,
-            seed: self.job.seed,
+            sampling: self.sampling,
             stop: self.stop,
         };
         let wavefront = self.job.backend.wavefront();

@@ -14,7 +14,8 @@ use super::check::{colour, finite3, float_in, int_in};
 use super::diagnostics::{Ctx, SceneError, nearest, shown, with_suggestion};
 use super::{Description, PlaneObj, RenderSettings, SphereObj, limits};
 use crate::camera::Camera;
-use crate::material::{GaussianLobe, Material};
+use crate::material::{Fresnel, GaussianLobe, Material};
+use crate::sampler::{Filter, FilterKind, SamplerKind};
 
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -39,6 +40,9 @@ struct RenderDef {
     max_depth: Option<Spanned<i64>>,
     seed: Option<Spanned<i64>>,
     exposure: Option<Spanned<f64>>,
+    sampler: Option<Spanned<String>>,
+    filter: Option<Spanned<String>>,
+    filter_radius: Option<Spanned<f64>>,
 }
 
 #[derive(Deserialize)]
@@ -57,10 +61,21 @@ struct CameraDef {
 #[derive(Deserialize)]
 #[serde(tag = "type", rename_all = "lowercase", deny_unknown_fields)]
 enum MaterialDef {
-    Diffuse { albedo: [f64; 3] },
-    Glossy { albedo: [f64; 3], sigma: f64 },
-    Mirror { reflectance: [f64; 3] },
-    Glass { ior: f64, tint: Option<[f64; 3]> },
+    Diffuse {
+        albedo: [f64; 3],
+    },
+    Glossy {
+        albedo: [f64; 3],
+        sigma: f64,
+    },
+    Mirror {
+        reflectance: [f64; 3],
+    },
+    Glass {
+        ior: f64,
+        tint: Option<[f64; 3]>,
+        fresnel: Option<String>,
+    },
 }
 
 #[derive(Deserialize)]
@@ -205,6 +220,25 @@ fn render_settings(
         let max = limits::MAX_EXPOSURE;
         render.exposure = float_in(ctx, v, "render.exposure", -max, max, false)? as f32;
     }
+    if let Some(v) = &r.sampler {
+        render.sampler = named(ctx, v, "render.sampler", SamplerKind::parse, &SAMPLER_NAMES)?;
+    }
+    let kind = match &r.filter {
+        Some(v) => named(ctx, v, "render.filter", FilterKind::parse, &FILTER_NAMES)?,
+        None => FilterKind::Box,
+    };
+    let radius = match &r.filter_radius {
+        Some(v) => Some(float_in(
+            ctx,
+            v,
+            "render.filter_radius",
+            0.0,
+            limits::MAX_FILTER_RADIUS,
+            true,
+        )? as f32),
+        None => None,
+    };
+    render.filter = Filter::new(kind, radius);
     let pixels = render.width as u64 * render.height as u64;
     if pixels > limits::MAX_PIXELS {
         return ctx.err_here(format!(
@@ -213,6 +247,32 @@ fn render_settings(
         ));
     }
     Ok(render)
+}
+
+const SAMPLER_NAMES: [&str; 3] = ["independent", "stratified", "sobol"];
+const FILTER_NAMES: [&str; 3] = ["box", "tent", "gaussian"];
+
+/// One of the names a string field takes.
+fn named<T>(
+    ctx: &Ctx,
+    v: &Spanned<String>,
+    field: &str,
+    parse: fn(&str) -> Option<T>,
+    names: &[&str],
+) -> Result<T, SceneError> {
+    parse(v.get_ref()).map_or_else(
+        || {
+            ctx.err(
+                v.span(),
+                format!(
+                    "{field} must be one of {}, got {:?}",
+                    names.join(", "),
+                    v.get_ref()
+                ),
+            )
+        },
+        Ok,
+    )
 }
 
 /// `[camera]`, for an image of the size `render` gives.
@@ -348,11 +408,24 @@ fn material(ctx: &Ctx, name: &str, m: &Spanned<MaterialDef>) -> Result<Material,
         MaterialDef::Mirror { reflectance } => Material::Mirror {
             reflectance: rgb(reflectance, "reflectance")?,
         },
-        MaterialDef::Glass { ior, tint } => Material::Glass {
+        MaterialDef::Glass { ior, tint, fresnel } => Material::Glass {
             ior: float_in(ctx, &at(*ior), &field("ior"), 1.0, 4.0, false)? as f32,
             tint: match tint {
                 Some(t) => rgb(t, "tint")?,
                 None => Vec3::ONE,
+            },
+            fresnel: match fresnel.as_deref() {
+                None | Some("exact") => Fresnel::Exact,
+                Some("schlick") => Fresnel::Schlick,
+                Some(other) => {
+                    return ctx.err(
+                        m.span(),
+                        format!(
+                            "{} must be \"exact\" or \"schlick\", got {other:?}",
+                            field("fresnel")
+                        ),
+                    );
+                }
             },
         },
     })

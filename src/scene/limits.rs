@@ -23,3 +23,5 @@ pub const MAX_COORD: f64 = 1e7;
 pub const MAX_EXPOSURE: f64 = 64.0;
 /// Most worker threads.
 pub const MAX_THREADS: usize = 1024;
+/// Largest pixel-filter radius, in pixels.
+pub const MAX_FILTER_RADIUS: f64 = 16.0;

@@ -22,6 +22,7 @@ use crate::camera::Camera;
 use crate::light::{LightDesc, Lights};
 use crate::material::Material;
 use crate::offset::PointErr;
+use crate::sampler::{Filter, SamplerKind};
 
 /// Render settings a scene file may set; the command line overrides them.
 #[derive(Clone, Debug, PartialEq)]
@@ -34,6 +35,8 @@ pub struct RenderSettings {
     pub seed: u64,
     /// Exposure of the PNG in stops (the EXR is always linear and unscaled).
     pub exposure: f32,
+    pub sampler: SamplerKind,
+    pub filter: Filter,
 }
 
 impl Default for RenderSettings {
@@ -45,6 +48,8 @@ impl Default for RenderSettings {
             max_depth: 16,
             seed: 1,
             exposure: 0.0,
+            sampler: SamplerKind::Independent,
+            filter: Filter::default(),
         }
     }
 }

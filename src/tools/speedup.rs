@@ -16,6 +16,7 @@ use crate::integrator::Method;
 use crate::integrator::mis::MisMode;
 use crate::integrator::pt::PtConfig;
 use crate::render::{self, Budget, Job};
+use crate::sampler::{Filter, SamplerKind};
 use crate::scene::Scene;
 use crate::tracer::Backend;
 
@@ -31,6 +32,7 @@ pub struct Settings {
     /// The first is the reference the others' speed-ups are taken against.
     pub backends: Vec<Backend>,
     pub rounds: usize,
+    pub sampler: SamplerKind,
 }
 
 /// The lower quartile, median and upper quartile of `v` (linear interpolation between
@@ -116,6 +118,8 @@ pub fn run(
                     pt: s.pt,
                     mis: s.mis,
                     strategies: None,
+                    sampler: s.sampler,
+                    filter: Filter::default(),
                 };
                 let out = render::render(scene, &job, stop, &|_, _| {})?;
                 if out.interrupted {
@@ -224,6 +228,7 @@ mod tests {
             threads: vec![1, 2],
             backends: vec![Backend::Scalar, Backend::Packet],
             rounds: 3,
+            sampler: SamplerKind::Independent,
         };
         let mut calls = 0;
         let rows = run(&scene, &s, &AtomicBool::new(false), &mut |d, t| {
@@ -261,6 +266,7 @@ mod tests {
             threads: vec![1],
             backends: vec![],
             rounds: 1,
+            sampler: SamplerKind::Independent,
         };
         assert!(run(&scene, &s, &AtomicBool::new(false), &mut |_, _| {}).is_err());
     }

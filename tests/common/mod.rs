@@ -10,6 +10,7 @@ use neumann::integrator::mis::MisMode;
 use neumann::integrator::pt::PtConfig;
 use neumann::material::Material;
 use neumann::render::{self, Budget, Job};
+use neumann::sampler::{Filter, SamplerKind};
 use neumann::scene::Scene;
 use neumann::tracer::Backend;
 
@@ -45,6 +46,8 @@ pub struct Opts {
     pub max_depth: Option<u32>,
     pub method: Method,
     pub mis: MisMode,
+    pub sampler: SamplerKind,
+    pub filter: Filter,
 }
 
 impl Default for Opts {
@@ -58,6 +61,8 @@ impl Default for Opts {
             max_depth: None,
             method: Method::Pt,
             mis: MisMode::Power,
+            sampler: SamplerKind::Independent,
+            filter: Filter::default(),
         }
     }
 }
@@ -76,6 +81,8 @@ pub fn render(scene: &Scene, o: Opts) -> Film {
         },
         mis: o.mis,
         strategies: None,
+        sampler: o.sampler,
+        filter: o.filter,
     };
     let stop = AtomicBool::new(false);
     render::render(scene, &job, &stop, &|_, _| {}).unwrap().film

@@ -4,16 +4,17 @@ use super::{Ctx, Subpath, scatter};
 use crate::bsdf::Bsdf;
 use crate::integrator::mis::SubpathMis;
 use crate::integrator::pt::SampleAt;
-use crate::lanes::rng::{LaneRng, stream_state};
-use crate::lanes::{F, I, Int, Lanes, M, Mask, Real, V, V3, lanes};
+use crate::integrator::{PixelSampling, camera_sample};
+use crate::lanes::{F, I, Int, Lanes, M, Mask, Real, V, V3};
 use crate::material::Transport;
+use crate::sampler::{Draws, Slot};
 use crate::spawn::{Rays, spawn};
 
 /// A camera subpath in flight.
 #[derive(Clone, Copy, Debug, Default)]
 pub(super) struct CameraPath<L: Lanes> {
     pub slot: I<L>,
-    pub rng: LaneRng<L>,
+    pub draws: Draws<L>,
     pub beta: V<L>,
     /// Vertices so far (the eye not counted).
     pub depth: I<L>,
@@ -25,25 +26,21 @@ pub(super) struct CameraPath<L: Lanes> {
     pub near_offset: F<L>,
 }
 
-/// Camera subpaths starting for samples `at(l)`: a uniform point in the pixel and its
-/// primary ray, with the camera's density and the near plane's distance along the ray.
+/// Camera subpaths starting for samples `at(l)`: a point in the pixel drawn through the
+/// filter and its primary ray, with the camera's density and the near plane's distance
+/// along the ray.
 #[inline(always)]
 pub(super) fn start<L: Lanes>(
     ctx: Ctx,
-    seed: u64,
+    ps: &PixelSampling,
     at: impl Fn(usize) -> SampleAt,
 ) -> (CameraPath<L>, Rays<L>) {
     let cam = ctx.scene.camera();
-    let mut rng = LaneRng::<L>::from_fn(|l| {
-        let a = at(l);
-        stream_state(seed, a.pixel, a.index)
-    });
-    let x = lanes::<L>(|l| at(l).x as f32) + rng.f32();
-    let y = lanes::<L>(|l| at(l).y as f32) + rng.f32();
+    let (draws, x, y) = camera_sample::<L>(ps, &at);
     let (o, d, cos) = cam.rays::<L>(x, y);
     let path = CameraPath {
         slot: I::<L>::from_fn(|l| at(l).slot as i32),
-        rng,
+        draws,
         beta: V3::splat(F::<L>::one()),
         depth: I::<L>::splat(0),
         mis: SubpathMis::camera(ctx.cfg.mis, cam.pdf_w::<L>(cos)),
@@ -132,6 +129,7 @@ pub(super) fn step<L: Lanes>(
     }
     let s = scene.hits::<L>(I::<L>::select(hit, prim, I::<L>::splat(0)), ray.o, ray.d, t);
     let bsdf = scene.bsdfs::<L>(s.material);
+    p.draws.set_vertex(p.depth);
     let max_depth = I::<L>::splat(ctx.cfg.max_depth as i32);
     let lights = scene.lights();
     let drew = if lights.is_empty() {
@@ -141,8 +139,8 @@ pub(super) fn step<L: Lanes>(
     };
     let (mut nee_light, mut nee_u) = (I::<L>::splat(0), [F::<L>::zero(); 2]);
     if drew.any() {
-        nee_light = lights.choose::<L>(p.rng.f32_in(drew));
-        nee_u = [p.rng.f32_in(drew), p.rng.f32_in(drew)];
+        nee_light = lights.choose::<L>(p.draws.get1(Slot::LightChoice, drew));
+        nee_u = p.draws.get2(Slot::LightPoint, drew);
     }
     let wo = -ray.d;
     let cos_in = wo.dot(s.n).abs();
@@ -183,7 +181,7 @@ pub(super) fn step<L: Lanes>(
     let sub = Subpath {
         beta: &mut p.beta,
         mis: &mut p.mis,
-        rng: &mut p.rng,
+        draws: &mut p.draws,
         rr_scale: F::<L>::one(),
         depth,
     };

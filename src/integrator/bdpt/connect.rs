@@ -4,18 +4,19 @@
 use super::Ctx;
 use super::camera_subpath::CameraVertex;
 use super::light_subpath::{LightStart, LightVertex};
+use crate::camera::Raster;
 use crate::integrator::mis::{self, EmitterHit, End, NextEvent};
 use crate::lanes::{F, I, Int, Lanes, M, Real, V, lanes};
 use crate::spawn::{Rays, join_rays, shadow_rays};
 
 /// A contribution waiting for its shadow ray: in the lanes of `ok`, `value` (MIS weight
-/// `weight` included) is added if `ray` is unblocked; splats land on `pixel`.
+/// `weight` included) is added if `ray` is unblocked; splats land around `raster`.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct Contribution<L: Lanes> {
     pub ray: Rays<L>,
     pub value: V<L>,
     pub weight: F<L>,
-    pub pixel: I<L>,
+    pub raster: Raster<L>,
     pub ok: M<L>,
 }
 
@@ -97,7 +98,7 @@ pub fn next_event<L: Lanes>(ctx: Ctx, v: &CameraVertex<L>, m: M<L>) -> Contribut
         ray,
         value,
         weight: w,
-        pixel: I::<L>::splat(0),
+        raster: Raster::default(),
         ok: m & ls.ok & e.ok & value.max_element().gt(F::<L>::zero()) & reaches,
     }
 }
@@ -136,7 +137,7 @@ pub fn join<L: Lanes>(
         ray,
         value,
         weight: w,
-        pixel: I::<L>::splat(0),
+        raster: Raster::default(),
         ok: m
             & dist2.gt(F::<L>::zero())
             & ez.ok
@@ -147,12 +148,13 @@ pub fn join<L: Lanes>(
 }
 
 /// Strategy (s, 1), s >= 2: light vertex `y` seen by the camera and splatted onto the
-/// pixel it projects to, in the lanes of `m` (light tracing weighs every splat 1).
+/// pixels around where it projects to, in the lanes of `m` (light tracing weighs every
+/// splat 1).
 #[inline(always)]
 pub fn to_camera<L: Lanes>(ctx: Ctx, y: &LightVertex<L>, m: M<L>) -> Contribution<L> {
     let cam = ctx.scene.camera();
     let m = m & y.depth.lt(I::<L>::splat(ctx.cfg.max_depth as i32));
-    let c = cam.see::<L>(y.x, y.n, y.err);
+    let c = cam.see::<L>(y.x, y.n, y.err, ctx.filter.margin());
     let e = ctx
         .scene
         .bsdfs::<L>(y.material)
@@ -181,7 +183,7 @@ pub fn to_camera<L: Lanes>(ctx: Ctx, y: &LightVertex<L>, m: M<L>) -> Contributio
         ray: c.ray,
         value,
         weight: w,
-        pixel: c.pixel,
+        raster: c.raster,
         ok: m & c.ok & e.ok & value.max_element().gt(F::<L>::zero()),
     }
 }
@@ -190,7 +192,7 @@ pub fn to_camera<L: Lanes>(ctx: Ctx, y: &LightVertex<L>, m: M<L>) -> Contributio
 #[inline(always)]
 pub fn light_point<L: Lanes>(ctx: Ctx, s: &LightStart<L>) -> Contribution<L> {
     let cam = ctx.scene.camera();
-    let c = cam.see::<L>(s.y0, s.n, s.err);
+    let c = cam.see::<L>(s.y0, s.n, s.err, ctx.filter.margin());
     let cos_y = c.to_eye.dot(s.n).abs();
     let w = if ctx.cfg.light_only {
         F::<L>::one()
@@ -205,7 +207,7 @@ pub fn light_point<L: Lanes>(ctx: Ctx, s: &LightStart<L>) -> Contribution<L> {
         ray: c.ray,
         value,
         weight: w,
-        pixel: c.pixel,
+        raster: c.raster,
         ok: s.ok & c.ok & value.max_element().gt(F::<L>::zero()),
     }
 }

@@ -3,9 +3,9 @@
 use super::{Ctx, LIGHT_STREAM, Subpath, scatter};
 use crate::integrator::mis::SubpathMis;
 use crate::integrator::pt::SampleAt;
-use crate::lanes::rng::{LaneRng, stream_state};
 use crate::lanes::{F, I, Int, Lanes, M, Mask, Real, V, V3, lanes, lanes64, narrow3};
 use crate::material::Transport;
+use crate::sampler::{Draws, Sampler, Slot};
 use crate::spawn::{Rays, spawn};
 use crate::warp::{cosine_hemisphere, to_world, uniform_sphere};
 
@@ -13,7 +13,7 @@ use crate::warp::{cosine_hemisphere, to_world, uniform_sphere};
 #[derive(Clone, Copy, Debug, Default)]
 pub(super) struct LightPath<L: Lanes> {
     pub slot: I<L>,
-    pub rng: LaneRng<L>,
+    pub draws: Draws<L>,
     pub beta: V<L>,
     /// `1 / max(β₀)`: Russian roulette weighs the throughput against the emitted one.
     pub rr_scale: F<L>,
@@ -64,17 +64,19 @@ pub struct LightVertex<L: Lanes> {
 #[inline(always)]
 pub(super) fn start<L: Lanes>(
     ctx: Ctx,
-    seed: u64,
+    sampler: &Sampler,
     at: impl Fn(usize) -> SampleAt,
 ) -> (LightStart<L>, LightPath<L>, Rays<L>) {
     let lights = ctx.scene.lights();
-    let mut rng = LaneRng::<L>::from_fn(|l| {
+    let mut draws = Draws::<L>::new(&sampler.stream(LIGHT_STREAM), |l| {
         let a = at(l);
-        stream_state(seed ^ LIGHT_STREAM, a.pixel, a.index)
+        (a.pixel, a.index)
     });
-    let j = lights.choose::<L>(rng.f32());
+    draws.set_vertex(I::<L>::splat(0));
+    let all = M::<L>::from_bool(true);
+    let j = lights.choose::<L>(draws.get1(Slot::LightChoice, all));
     let light = |l: usize| lights.get(j.lane(l) as usize);
-    let ns = uniform_sphere::<L>([rng.f32(), rng.f32()]);
+    let ns = uniform_sphere::<L>(draws.get2(Slot::LightPoint, all));
     let c = crate::lanes::VD::<L>::new(
         lanes64::<L>(|l| light(l).centre.x),
         lanes64::<L>(|l| light(l).centre.y),
@@ -86,9 +88,10 @@ pub(super) fn start<L: Lanes>(
     for l in 0..L::N {
         outward |= (light(l).outward_only as u32) << l;
     }
-    let inward = rng.f32().lt(F::<L>::splat(0.5)) & !M::<L>::from_bitmask(outward);
+    let inward =
+        draws.get1(Slot::BsdfLobe, all).lt(F::<L>::splat(0.5)) & !M::<L>::from_bitmask(outward);
     let face = V3::select(inward, -ns, ns);
-    let dir = to_world::<L>(cosine_hemisphere::<L>([rng.f32(), rng.f32()]), face);
+    let dir = to_world::<L>(cosine_hemisphere::<L>(draws.get2(Slot::BsdfDir, all)), face);
     let cos_y0 = dir.dot(face);
     let area_pdf = lanes::<L>(|l| light(l).area_pdf);
     let solid = lanes::<L>(|l| {
@@ -106,7 +109,7 @@ pub(super) fn start<L: Lanes>(
     let beta = emission * (cos_y0 / emission_pdf_w);
     let path = LightPath {
         slot,
-        rng,
+        draws,
         beta,
         rr_scale: F::<L>::one() / beta.max_element(),
         depth: I::<L>::splat(0),
@@ -168,6 +171,7 @@ pub(super) fn step<L: Lanes>(
         arrive(ctx, p, &s, (t, cos_in), arrived);
     }
     p.depth = p.depth + I::<L>::splat(1);
+    p.draws.set_vertex(p.depth);
     let bsdf = scene.bsdfs::<L>(s.material);
     out.stored = arrived & !bsdf.is_delta();
     out.vertex = LightVertex {
@@ -189,7 +193,7 @@ pub(super) fn step<L: Lanes>(
     let sub = Subpath {
         beta: &mut p.beta,
         mis: &mut p.mis,
-        rng: &mut p.rng,
+        draws: &mut p.draws,
         rr_scale: p.rr_scale,
         depth: p.depth,
     };

@@ -36,6 +36,7 @@ pub mod wavefront;
 use super::mis::MisMode;
 use crate::integrator::{TileJob, TileSamples};
 use crate::material::Sampling;
+use crate::sampler::Filter;
 use crate::scene::Scene;
 
 /// Settings of light tracing and BDPT.
@@ -71,6 +72,8 @@ impl Default for BdptConfig {
 pub struct Ctx<'a> {
     pub scene: &'a Scene,
     pub cfg: &'a BdptConfig,
+    /// The pixel filter splats spread by.
+    pub filter: Filter,
 }
 
 impl<'a> Ctx<'a> {
@@ -89,6 +92,7 @@ impl<'a> Ctx<'a> {
         Some(Ctx {
             scene: job.scene,
             cfg,
+            filter: job.sampling.filter,
         })
     }
 }
@@ -99,15 +103,15 @@ const LIGHT_STREAM: u64 = 0x4c49_4748_5400_0000;
 
 use crate::bsdf::Bsdf;
 use crate::integrator::mis::SubpathMis;
-use crate::lanes::rng::LaneRng;
 use crate::lanes::{F, I, Int, Lanes, M, Mask, Real, V, V3};
 use crate::material::Transport;
+use crate::sampler::{Draws, Slot};
 
 /// The parts of a subpath that scattering changes.
 pub(super) struct Subpath<'p, L: Lanes> {
     pub beta: &'p mut V<L>,
     pub mis: &'p mut SubpathMis<L>,
-    pub rng: &'p mut LaneRng<L>,
+    pub draws: &'p mut Draws<L>,
     /// What Russian roulette weighs the throughput by: 1 for camera subpaths, whose
     /// throughput starts at 1; the inverse of the emitted throughput for light subpaths,
     /// which otherwise carry tens of units and would never be cut.
@@ -129,7 +133,7 @@ pub(super) fn scatter<L: Lanes>(
     live: M<L>,
 ) -> (V<L>, M<L>) {
     let cfg = ctx.cfg;
-    let bs = bsdf.sample(wo, n, sub.rng, live, (cfg.sampling, transport));
+    let bs = bsdf.sample(wo, n, sub.draws, live, (cfg.sampling, transport));
     let cos_out = bs.wi.dot(n).abs();
     let mut alive = live & bs.ok & cos_out.gt(F::<L>::zero());
     if !cfg.light_only {
@@ -143,7 +147,7 @@ pub(super) fn scatter<L: Lanes>(
     let rr = alive & !sub.depth.lt(I::<L>::splat(cfg.rr_start as i32));
     if rr.any() {
         let q = (beta.max_element() * sub.rr_scale).min(F::<L>::splat(0.95));
-        let survive = sub.rng.f32_in(rr).lt(q);
+        let survive = sub.draws.get1(Slot::Roulette, rr).lt(q);
         alive = alive & (!rr | survive);
         beta = V3::select(rr & survive, beta / q, beta);
     }

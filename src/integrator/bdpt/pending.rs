@@ -6,22 +6,41 @@ use glam::Vec3;
 use neumann_kernels::wide::{f32x8, i32x8};
 use neumann_kernels::{LANES, RayBatch};
 
+use super::Ctx;
 use super::connect::Contribution;
+use crate::camera::Raster;
 use crate::integrator::wave::{Packets, packed_struct};
 use crate::integrator::{Splat, StrategyRecord, TileSamples};
 use crate::lanes::{I, Int, Lanes, Mask, Real, V, W8};
+use crate::sampler::Filter;
 
 /// Where one tile's contributions go.
 pub(super) struct Sink<'a> {
     pub out: &'a mut TileSamples,
     pub record: bool,
+    /// The filter splats spread by, over an image of this size.
+    pub filter: Filter,
+    pub size: (u32, u32),
     /// Splats with the sample that made them, in the order they were made (sorted by
     /// sample before they reach the tile, so that every pixel's splats come in sample
     /// order, as the reference makes them).
     pub splats: &'a mut Vec<(u32, Splat)>,
 }
 
-impl Sink<'_> {
+impl<'a> Sink<'a> {
+    /// A tile's sink: its samples, the splats' buffer, and the filter and image size of
+    /// `ctx`.
+    pub fn new(ctx: &Ctx, out: &'a mut TileSamples, splats: &'a mut Vec<(u32, Splat)>) -> Self {
+        let cam = ctx.scene.camera();
+        Sink {
+            out,
+            record: ctx.cfg.record_strategies,
+            filter: ctx.filter,
+            size: (cam.width, cam.height),
+            splats,
+        }
+    }
+
     /// `value` (weighted by `weight`) of strategy `strategy` to sample `slot`.
     #[inline(always)]
     pub fn sample(&mut self, slot: u32, value: Vec3, weight: f32, strategy: u32) {
@@ -31,13 +50,18 @@ impl Sink<'_> {
         }
     }
 
-    /// `value` of strategy `strategy`, made by sample `slot`, onto `pixel`.
+    /// `value` of strategy `strategy`, made by sample `slot`, onto the pixels whose filter
+    /// covers image position `at`, each weighted by the filter there.
     #[inline(always)]
-    pub fn splat(&mut self, slot: u32, pixel: u32, value: Vec3, weight: f32, strategy: u32) {
-        self.splats.push((slot, Splat { pixel, value }));
-        if self.record {
-            self.keep(strategy, pixel, true, value, unweighted(value, weight));
-        }
+    pub fn splat(&mut self, slot: u32, at: RasterPoint, value: Vec3, weight: f32, strategy: u32) {
+        let (filter, size) = (self.filter, self.size);
+        filter.footprint((at.ix, at.iy), (at.fx, at.fy), size, |pixel, w| {
+            let value = if w == 1.0 { value } else { value * w };
+            self.splats.push((slot, Splat { pixel, value }));
+            if self.record {
+                self.keep(strategy, pixel, true, value, unweighted(value, weight));
+            }
+        });
     }
 
     /// A contribution kept for the per-strategy images.
@@ -87,6 +111,27 @@ impl Sink<'_> {
     }
 }
 
+/// One lane of a [`Raster`].
+#[derive(Clone, Copy, Debug)]
+pub(super) struct RasterPoint {
+    pub ix: i32,
+    pub iy: i32,
+    pub fx: f32,
+    pub fy: f32,
+}
+
+impl RasterPoint {
+    #[inline(always)]
+    pub fn lane<L: Lanes>(r: &Raster<L>, l: usize) -> RasterPoint {
+        RasterPoint {
+            ix: r.ix.lane(l),
+            iy: r.iy.lane(l),
+            fx: r.fx.lane(l),
+            fy: r.fy.lane(l),
+        }
+    }
+}
+
 /// The unweighted contribution of a weighted one.
 #[inline(always)]
 fn unweighted(value: Vec3, weight: f32) -> Vec3 {
@@ -106,17 +151,19 @@ pub(super) fn vec3<L: Lanes>(v: V<L>, l: usize) -> Vec3 {
 /// A packet of contributions waiting for their shadow rays.
 #[derive(Clone, Copy, Debug, Default)]
 pub(super) struct Pending {
-    /// The sample that made each, and the pixel of a splat.
+    /// The sample that made each, and where a splat lands.
     slot: i32x8,
-    pixel: i32x8,
+    raster: Raster<W8>,
     value: V<W8>,
     weight: f32x8,
     strategy: i32x8,
 }
 
+packed_struct!(Raster<W8> { ix, iy, fx, fy });
+
 packed_struct!(Pending {
     slot,
-    pixel,
+    raster,
     value,
     weight,
     strategy
@@ -144,7 +191,7 @@ impl Queue {
         self.shadow.push_lanes(&c.ray.packet(), keep);
         let p = Pending {
             slot,
-            pixel: c.pixel,
+            raster: c.raster,
             value: c.value,
             weight: c.weight,
             strategy,
@@ -172,7 +219,13 @@ impl Queue {
                 let (slot, value) = (p.slot.lane(l) as u32, vec3::<W8>(p.value, l));
                 let (weight, strategy) = (p.weight.lane(l), p.strategy.lane(l) as u32);
                 if splats {
-                    sink.splat(slot, p.pixel.lane(l) as u32, value, weight, strategy);
+                    sink.splat(
+                        slot,
+                        RasterPoint::lane(&p.raster, l),
+                        value,
+                        weight,
+                        strategy,
+                    );
                 } else {
                     sink.sample(slot, value, weight, strategy);
                 }

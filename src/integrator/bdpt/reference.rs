@@ -9,7 +9,7 @@ use glam::Vec3;
 use super::camera_subpath::{self, CameraVertex};
 use super::connect::{self, Contribution, strategy};
 use super::light_subpath::{self, LightStart, LightVertex};
-use super::pending::Sink;
+use super::pending::{RasterPoint, Sink};
 use super::{BdptConfig, Ctx};
 use crate::integrator::pt::SampleAt;
 use crate::integrator::{TileJob, TileSamples, strategy_index};
@@ -35,11 +35,7 @@ pub fn render_tile(job: &TileJob, cfg: &BdptConfig, out: &mut TileSamples) -> Op
     };
     SCRATCH.with(|sc| {
         let sc = &mut *sc.borrow_mut();
-        let mut sink = Sink {
-            out,
-            record: cfg.record_strategies,
-            splats: &mut sc.splats,
-        };
+        let mut sink = Sink::new(&ctx, out, &mut sc.splats);
         sink.splats.clear();
         for at in job.samples() {
             if at.slot % job.n == 0 && job.stopped() {
@@ -75,7 +71,7 @@ fn camera_subpath(
     out: &mut TileSamples,
 ) -> Option<(Vec3, i32)> {
     vertices.clear();
-    let (mut p, mut ray) = camera_subpath::start::<W1>(ctx, job.seed, |_| at);
+    let (mut p, mut ray) = camera_subpath::start::<W1>(ctx, &job.sampling, |_| at);
     out.rays.camera += 1;
     loop {
         let hit = job.tracer.intersect_one(&ray.ray());
@@ -108,7 +104,7 @@ fn light_subpath(
     if ctx.scene.lights().is_empty() {
         return None;
     }
-    let (start, mut p, mut ray) = light_subpath::start::<W1>(ctx, job.seed, |_| at);
+    let (start, mut p, mut ray) = light_subpath::start::<W1>(ctx, &job.sampling.sampler, |_| at);
     if !start.ok || ctx.cfg.max_depth < 2 {
         return Some(start);
     }
@@ -200,7 +196,13 @@ impl Sample<'_> {
         }
         let value = Vec3::from(c.value);
         if splat {
-            sink.splat(self.at.slot, c.pixel as u32, value, c.weight, s);
+            sink.splat(
+                self.at.slot,
+                RasterPoint::lane(&c.raster, 0),
+                value,
+                c.weight,
+                s,
+            );
         } else {
             sink.sample(self.at.slot, value, c.weight, s);
         }

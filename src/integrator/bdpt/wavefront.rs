@@ -26,7 +26,7 @@ packed_struct!(SubpathMis<W8> { dvcm, dvc });
 
 packed_struct!(LightPath<W8> {
     slot,
-    rng,
+    draws,
     beta,
     rr_scale,
     depth,
@@ -39,7 +39,7 @@ packed_struct!(LightPath<W8> {
 
 packed_struct!(CameraPath<W8> {
     slot,
-    rng,
+    draws,
     beta,
     depth,
     mis,
@@ -77,11 +77,7 @@ pub fn render_tile(job: &TileJob, cfg: &BdptConfig, out: &mut TileSamples) -> Op
         let sc = &mut *sc.borrow_mut();
         sc.splats.clear();
         sc.lights.clear();
-        let mut sink = Sink {
-            out,
-            record: cfg.record_strategies,
-            splats: &mut sc.splats,
-        };
+        let mut sink = Sink::new(&ctx, out, &mut sc.splats);
         let mut w = Waves {
             ctx,
             job,
@@ -139,7 +135,8 @@ impl Waves<'_> {
         self.rays.clear();
         self.queue.clear();
         for (valid, at) in self.job.sample_packets() {
-            let (start, path, ray) = light_subpath::start::<W8>(ctx, self.job.seed, at);
+            let (start, path, ray) =
+                light_subpath::start::<W8>(ctx, &self.job.sampling.sampler, at);
             let c = connect::light_point::<W8>(ctx, &start);
             let c = connect::Contribution {
                 ok: c.ok & <M<W8> as Mask>::from_bitmask(valid),
@@ -217,7 +214,7 @@ impl Waves<'_> {
         paths.clear();
         self.rays.clear();
         for (keep, at) in self.job.sample_packets() {
-            let (path, ray) = camera_subpath::start::<W8>(ctx, self.job.seed, at);
+            let (path, ray) = camera_subpath::start::<W8>(ctx, &self.job.sampling, at);
             paths.push_lanes(&path, keep);
             self.rays.push_lanes(&ray.packet(), keep);
         }

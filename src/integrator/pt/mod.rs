@@ -11,9 +11,10 @@ pub mod reference;
 pub mod wavefront;
 
 use crate::bsdf::BsdfSample;
-use crate::lanes::rng::{LaneRng, stream_state};
-use crate::lanes::{F, I, Int, Lanes, M, Mask, Real, V, V3, lanes};
+use crate::integrator::{PixelSampling, camera_sample};
+use crate::lanes::{F, I, Int, Lanes, M, Mask, Real, V, V3};
 use crate::material::{Sampling, Transport};
+use crate::sampler::{Draws, Slot};
 use crate::scene::{Hits, Scene};
 use crate::spawn::{Rays, shadow_rays, spawn};
 use crate::warp::power_heuristic;
@@ -48,7 +49,7 @@ impl Default for PtConfig {
 pub(super) struct Path<L: Lanes> {
     /// Index into the tile's sample values.
     slot: I<L>,
-    rng: LaneRng<L>,
+    draws: Draws<L>,
     /// Throughput: product of BSDF weights so far.
     beta: V<L>,
     /// Segments traced before the ray in flight.
@@ -72,23 +73,19 @@ pub(crate) struct SampleAt {
     pub y: u32,
 }
 
-/// Paths starting at `at(l)` in lane `l`: a uniform point in the pixel, its camera ray.
+/// Paths starting at `at(l)` in lane `l`: a point in the pixel drawn through the
+/// filter, its camera ray.
 #[inline(always)]
 pub(super) fn start<L: Lanes>(
     scene: &Scene,
-    seed: u64,
+    ps: &PixelSampling,
     at: impl Fn(usize) -> SampleAt,
 ) -> (Path<L>, Rays<L>) {
-    let mut rng = LaneRng::<L>::from_fn(|l| {
-        let a = at(l);
-        stream_state(seed, a.pixel, a.index)
-    });
-    let x = lanes::<L>(|l| at(l).x as f32) + rng.f32();
-    let y = lanes::<L>(|l| at(l).y as f32) + rng.f32();
+    let (draws, x, y) = camera_sample::<L>(ps, &at);
     let (o, d, _) = scene.camera().rays::<L>(x, y);
     let path = Path {
         slot: I::<L>::from_fn(|l| at(l).slot as i32),
-        rng,
+        draws,
         beta: V3::splat(F::<L>::one()),
         depth: I::<L>::splat(0),
         prev_pdf: F::<L>::zero(),
@@ -151,6 +148,7 @@ pub(super) fn vertex<L: Lanes>(
         return v;
     }
     let s = scene.hits::<L>(I::<L>::select(hit, prim, I::<L>::splat(0)), ray.o, ray.d, t);
+    p.draws.set_vertex(p.depth);
     let wo = -ray.d;
     let on_light = hit & s.light.gt(I::<L>::splat(-1));
     if on_light.any() {
@@ -171,7 +169,7 @@ pub(super) fn vertex<L: Lanes>(
     let bs = bsdf.sample(
         wo,
         s.n,
-        &mut p.rng,
+        &mut p.draws,
         go_on,
         (ctx.cfg.sampling, Transport::Radiance),
     );
@@ -218,8 +216,8 @@ fn next_event<L: Lanes>(
     v: &mut Vertex<L>,
 ) {
     let lights = ctx.scene.lights();
-    let j = lights.choose::<L>(p.rng.f32_in(m));
-    let u = [p.rng.f32_in(m), p.rng.f32_in(m)];
+    let j = lights.choose::<L>(p.draws.get1(Slot::LightChoice, m));
+    let u = p.draws.get2(Slot::LightPoint, m);
     let m = m & !s.light.eq(j);
     if !m.any() {
         return;
@@ -249,7 +247,7 @@ fn scatter<L: Lanes>(
     let rr = *alive & !depth.lt(I::<L>::splat(cfg.rr_start as i32));
     if rr.any() {
         let q = beta.max_element().min(F::<L>::splat(0.95));
-        let survive = p.rng.f32_in(rr).lt(q);
+        let survive = p.draws.get1(Slot::Roulette, rr).lt(q);
         *alive = *alive & (!rr | survive);
         beta = V3::select(rr & survive, beta / q, beta);
     }

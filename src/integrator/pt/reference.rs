@@ -26,7 +26,7 @@ pub fn render_tile(job: &TileJob, cfg: &PtConfig, out: &mut TileSamples) -> Opti
 
 /// The radiance sample `at` carries to the camera.
 fn radiance(ctx: Ctx, job: &TileJob, at: SampleAt, counts: &mut RayCounts) -> Vec3 {
-    let (mut path, mut ray) = start::<W1>(ctx.scene, job.seed, |_| at);
+    let (mut path, mut ray) = start::<W1>(ctx.scene, &job.sampling, |_| at);
     counts.camera += 1;
     let mut l = V3::zero();
     loop {

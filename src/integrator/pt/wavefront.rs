@@ -17,7 +17,7 @@ use crate::spawn::Rays;
 
 packed_struct!(Path<W8> {
     slot,
-    rng,
+    draws,
     beta,
     depth,
     prev_pdf,
@@ -90,7 +90,7 @@ fn start_paths(job: &TileJob, sc: &mut Scratch) {
     sc.paths.clear();
     sc.rays.clear();
     for (keep, at) in job.sample_packets() {
-        let (path, ray) = start::<W8>(job.scene, job.seed, at);
+        let (path, ray) = start::<W8>(job.scene, &job.sampling, at);
         sc.paths.push_lanes(&path, keep);
         sc.rays.push_lanes(&ray.packet(), keep);
     }

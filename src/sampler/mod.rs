@@ -1,0 +1,312 @@
+//! Where an integrator's random numbers come from: a sampler, drawn from by dimension.
+//!
+//! Every pixel sample draws its numbers from a fixed budget of dimensions, in this order:
+//!
+//! | dimensions | what |
+//! |---|---|
+//! | 0, 1 | the camera: the offset in the pixel (through the [`Filter`]) |
+//! | then 7 per vertex, for the first [`VERTICES`] vertices: | |
+//! | +0 | next event: which light |
+//! | +1, +2 | next event: the point on it |
+//! | +3 | the BSDF: which lobe (glass: reflect or refract; the Gaussian lobe: accept) |
+//! | +4, +5 | the BSDF: the direction |
+//! | +6 | Russian roulette |
+//!
+//! A light subpath (light tracing, BDPT) has its own dimensions of the same layout, with a
+//! scrambling of its own: its start takes vertex 0's (the light, the point on it, the face,
+//! the direction). Numbers beyond the budget (later vertices, the Gaussian lobe's second
+//! and later tries) come from the sample's independent stream.
+//!
+//! Three samplers fill the budget ([`SamplerKind`]): `independent` draws every number from
+//! the sample's xoshiro stream (as all numbers past the budget are drawn); `stratified`
+//! jitters each dimension (and each 2-D pair, on a grid) over the pixel's samples, its
+//! strata shuffled per pixel and dimension; `sobol` takes each 1-D number and 2-D pair
+//! from the first two dimensions of an Owen-scrambled Sobol sequence (Burley's, from the
+//! `sobol_burley` crate), scrambled and shuffled per pixel and dimension (padding, as
+//! pbrt-v4's `PaddedSobolSampler`). Each is a function of (seed, pixel, sample index,
+//! dimension) and, for `stratified`, of the sample count, so the image depends on nothing
+//! else: not on threads, tiles or backend.
+
+mod filter;
+mod sobol;
+mod stratified;
+
+pub use self::filter::{Filter, FilterKind};
+pub use self::stratified::Strata;
+
+use self::sobol::Dims;
+use crate::lanes::rng::{LaneRng, mix, stream_state};
+use crate::lanes::{F, I, Int, Lanes, M, Mask, Real};
+
+/// Vertices per subpath that draw from the sampler's dimensions; later ones draw
+/// independent numbers.
+pub const VERTICES: i32 = 16;
+
+/// Dimensions of one vertex.
+pub const PER_VERTEX: u32 = 7;
+
+/// Dimensions before the first vertex's (the camera's pair).
+pub const CAMERA_DIMS: u32 = 2;
+
+/// How the numbers of the budget are made.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, clap::ValueEnum)]
+pub enum SamplerKind {
+    /// Independent uniform numbers, one stream per pixel sample.
+    #[default]
+    Independent,
+    /// Jittered strata over the pixel's samples, per dimension.
+    Stratified,
+    /// Owen-scrambled Sobol points, padded per dimension.
+    Sobol,
+}
+
+impl SamplerKind {
+    pub const ALL: [SamplerKind; 3] = [
+        SamplerKind::Independent,
+        SamplerKind::Stratified,
+        SamplerKind::Sobol,
+    ];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            SamplerKind::Independent => "independent",
+            SamplerKind::Stratified => "stratified",
+            SamplerKind::Sobol => "sobol",
+        }
+    }
+
+    pub fn parse(s: &str) -> Option<SamplerKind> {
+        SamplerKind::ALL.into_iter().find(|k| k.name() == s)
+    }
+}
+
+/// A render's sampler: its kind, the seed, and the samples per pixel it stratifies over.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Sampler {
+    pub kind: SamplerKind,
+    pub seed: u64,
+    /// The stratified sampler's strata: the samples per pixel (a sample index past them
+    /// starts a new, independently shuffled set).
+    pub strata: Strata,
+}
+
+impl Sampler {
+    pub fn new(kind: SamplerKind, seed: u64, spp: u32) -> Sampler {
+        Sampler {
+            kind,
+            seed,
+            strata: Strata::new(spp),
+        }
+    }
+
+    pub fn independent(seed: u64) -> Sampler {
+        Sampler::new(SamplerKind::Independent, seed, 1)
+    }
+
+    /// The same sampler for another stream of the sample (e.g. light subpaths), whose
+    /// numbers are independent of this one's.
+    pub fn stream(self, tag: u64) -> Sampler {
+        Sampler {
+            seed: self.seed ^ tag,
+            ..self
+        }
+    }
+}
+
+/// A draw of the budget: a vertex's slot (or the camera's pair).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Slot {
+    Camera,
+    LightChoice,
+    LightPoint,
+    BsdfLobe,
+    BsdfDir,
+    Roulette,
+}
+
+impl Slot {
+    /// The slot's first dimension within its vertex, and whether it is a 2-D pair.
+    fn offset(self) -> (u32, bool) {
+        match self {
+            Slot::Camera => (0, true),
+            Slot::LightChoice => (0, false),
+            Slot::LightPoint => (1, true),
+            Slot::BsdfLobe => (3, false),
+            Slot::BsdfDir => (4, true),
+            Slot::Roulette => (6, false),
+        }
+    }
+}
+
+/// One pixel sample's numbers in each lane: the sampler's dimensions, and the sample's
+/// independent stream for the rest.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Draws<L: Lanes> {
+    pub(crate) kind: SamplerKind,
+    pub(crate) strata: Strata,
+    /// The independent stream (every number, for the independent sampler).
+    pub(crate) rng: LaneRng<L>,
+    /// Per lane: the pixel's scrambling key, the sample's index, the vertex drawing.
+    pub(crate) key: I<L>,
+    pub(crate) index: I<L>,
+    pub(crate) vertex: I<L>,
+}
+
+impl<L: Lanes> Draws<L> {
+    /// The draws of sample `index` of pixel `pixel`, `at(l)` in lane `l`, starting at the
+    /// camera.
+    #[inline(always)]
+    pub fn new(s: &Sampler, at: impl Fn(usize) -> (u64, u64)) -> Draws<L> {
+        let rng = LaneRng::<L>::from_fn(|l| {
+            let (pixel, index) = at(l);
+            stream_state(s.seed, pixel, index)
+        });
+        let (key, index) = match s.kind {
+            SamplerKind::Independent => (I::<L>::splat(0), I::<L>::splat(0)),
+            _ => (
+                I::<L>::from_fn(|l| pixel_key(s.seed, at(l).0) as i32),
+                I::<L>::from_fn(|l| at(l).1 as u32 as i32),
+            ),
+        };
+        Draws {
+            kind: s.kind,
+            strata: s.strata,
+            rng,
+            key,
+            index,
+            vertex: I::<L>::splat(-1),
+        }
+    }
+
+    /// Independent draws from `rng`.
+    pub fn independent(rng: LaneRng<L>) -> Draws<L> {
+        Draws {
+            rng,
+            ..Draws::default()
+        }
+    }
+
+    /// Later draws are vertex `v`'s (0: the first vertex after the camera, or a light
+    /// subpath's start).
+    #[inline(always)]
+    pub fn set_vertex(&mut self, v: I<L>) {
+        self.vertex = v;
+    }
+
+    /// The 1-D number of `slot` in the lanes of `m` (the other lanes' are meaningless).
+    #[inline(always)]
+    pub fn get1(&mut self, slot: Slot, m: M<L>) -> F<L> {
+        self.draw(slot, Dims::First, m)[0]
+    }
+
+    /// The 2-D pair of `slot` in the lanes of `m`.
+    #[inline(always)]
+    pub fn get2(&mut self, slot: Slot, m: M<L>) -> [F<L>; 2] {
+        self.draw(slot, Dims::Both, m)
+    }
+
+    /// The pair of `pair` and the number of `middle`, drawn in the order pair's first,
+    /// middle, pair's second (as the Gaussian lobe's first try reads them).
+    #[inline(always)]
+    pub fn get2_around(&mut self, pair: Slot, middle: Slot, m: M<L>) -> ([F<L>; 2], F<L>) {
+        if self.kind == SamplerKind::Independent {
+            let a = self.rng.f32_in(m);
+            let b = self.rng.f32_in(m);
+            return ([a, self.rng.f32_in(m)], b);
+        }
+        let b = self.get1(middle, m);
+        (self.get2(pair, m), b)
+    }
+
+    /// An independent number, outside the budget.
+    #[inline(always)]
+    pub fn extra(&mut self, m: M<L>) -> F<L> {
+        self.rng.f32_in(m)
+    }
+
+    /// `slot`'s first number (and second, for [`Dims::Both`]) in the lanes of `m`: from
+    /// the sampler within the budget, from the stream past it.
+    #[inline(always)]
+    fn draw(&mut self, slot: Slot, dims: Dims, m: M<L>) -> [F<L>; 2] {
+        let zero = F::<L>::zero();
+        let both = dims == Dims::Both;
+        if self.kind == SamplerKind::Independent {
+            let a = self.rng.f32_in(m);
+            return [a, if both { self.rng.f32_in(m) } else { zero }];
+        }
+        let (offset, pair) = slot.offset();
+        let within = if slot == Slot::Camera {
+            m
+        } else {
+            m & self.vertex.lt(I::<L>::splat(VERTICES))
+        };
+        let past = m & !within;
+        let mut u = [zero; 2];
+        if past.any() {
+            u[0] = self.rng.f32_in(past);
+            if both {
+                u[1] = self.rng.f32_in(past);
+            }
+        }
+        if !within.any() {
+            return u;
+        }
+        let dim = match slot {
+            Slot::Camera => I::<L>::splat(0),
+            _ => self
+                .vertex
+                .wrapping_mul(I::<L>::splat(PER_VERTEX as i32))
+                .wrapping_add(I::<L>::splat((CAMERA_DIMS + offset) as i32)),
+        };
+        let v = match self.kind {
+            SamplerKind::Sobol => {
+                let (seed, index) = sobol::seed::<L>(self.key, dim, self.index);
+                sobol::sample::<L>(index, seed, dims).map(sobol::unit::<L>)
+            }
+            _ => std::array::from_fn(|c| {
+                F::<L>::from_fn(|l| {
+                    let at = Point {
+                        key: self.key.lane(l) as u32,
+                        index: self.index.lane(l) as u32,
+                        dim: dim.lane(l) as u32,
+                        component: c as u32,
+                        pair,
+                    };
+                    stratified::value(&at, self.strata)
+                })
+            }),
+        };
+        [
+            F::<L>::select(within, v[0], u[0]),
+            F::<L>::select(within, v[1], u[1]),
+        ]
+    }
+}
+
+/// One number of a sampler: component `component` of dimension `dim` (a pair's first
+/// dimension, for a pair) of sample `index`, in the pixel of scrambling key `key`.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Point {
+    pub key: u32,
+    pub index: u32,
+    pub dim: u32,
+    pub component: u32,
+    pub pair: bool,
+}
+
+/// The scrambling key of a pixel.
+pub(crate) fn pixel_key(seed: u64, pixel: u64) -> u32 {
+    (mix(mix(seed ^ 0x5341_4d50_4c45_5200) ^ pixel) >> 32) as u32
+}
+
+/// A 64-bit hash of `(key, dim, more)`.
+#[inline]
+pub(crate) fn hash(key: u32, dim: u32, more: u64) -> u64 {
+    mix(mix(((key as u64) << 32) | dim as u64) ^ more)
+}
+
+/// The largest number below 1 in f32.
+pub(crate) const ONE_MINUS_EPSILON: f32 = 1.0 - f32::EPSILON / 2.0;
+
+#[cfg(test)]
+mod tests;
