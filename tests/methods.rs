@@ -3,11 +3,14 @@
 
 mod common;
 
-use common::{Blocks, Opts, all_pixels, load, lt_visible, region_stats, render, shipped_scenes, z};
+use common::{
+    Blocks, Opts, all_pixels, load, lt_visible, region_stats, render, scene_path, shipped_scenes, z,
+};
 use std::path::Path;
 
 use neumann::integrator::Method;
 use neumann::integrator::mis::MisMode;
+use neumann::sampler::{Filter, FilterKind, SamplerKind};
 use neumann::scene::Scene;
 use neumann::tracer::Backend;
 
@@ -30,77 +33,110 @@ const LT_CANNOT: &[&str] = &["smallpt.toml", "smallpt-planes.toml"];
 
 #[test]
 fn pt_lt_and_bdpt_converge_to_the_same_image_on_every_scene() {
-    let (w, h, b) = (16u32, 12u32, 4u32);
-    let report = std::env::var("METHODS_REPORT").is_ok();
     let mut failures = Vec::new();
     for path in shipped_scenes() {
-        let name = path.file_name().unwrap().to_string_lossy().into_owned();
-        let scene = load(&path, w, h);
-        let depth = scene.settings().max_depth.min(8);
-        let base = Opts {
-            spp: 64,
-            seed: 100,
-            max_depth: Some(depth),
-            ..Opts::default()
-        };
-        let k = 32;
-        let stats = |scene: &Scene, regions: &[&[bool]], method, seed, spp| {
-            let o = Opts {
-                method,
-                seed,
-                spp,
-                ..base
-            };
-            region_stats(scene, o, k, b, regions)
-        };
-        // Light tracing is compared over the pixels it can render, and without the
-        // background's light, which its subpaths (starting on lights) cannot carry.
-        let dark = without_background(&path, w, h);
-        let (all, visible) = (all_pixels(&scene), lt_visible(&scene));
-        let (pt, bd) = match &dark {
-            None => (
-                stats(&scene, &[&all, &visible], Method::Pt, 100, 64),
-                stats(&scene, &[&all, &visible], Method::Bdpt, 200, 64),
-            ),
-            Some(dark) => {
-                let pair = |method, seed| {
-                    let mut v = stats(&scene, &[&all], method, seed, 64);
-                    v.extend(stats(dark, &[&visible], method, seed, 64));
-                    v
-                };
-                (pair(Method::Pt, 100), pair(Method::Bdpt, 200))
-            }
-        };
-        let lt = &stats(
-            dark.as_ref().unwrap_or(&scene),
-            &[&visible],
-            Method::Lt,
-            300,
-            128,
-        )[0];
-        let pt_ok = !PT_CANNOT.contains(&name.as_str());
-        let lt_ok = !LT_CANNOT.contains(&name.as_str());
-        let pairs = [
-            ("PT", &pt[0], "BDPT", &bd[0], pt_ok),
-            ("PT", &pt[1], "LT", lt, pt_ok && lt_ok),
-            ("BDPT", &bd[1], "LT", lt, lt_ok),
-        ];
-        let mut line = format!("{name}:");
-        for (an, a, bn, bv, meant) in pairs {
-            if !meant {
-                let why = if pt_ok { "LT_CANNOT" } else { "PT_CANNOT" };
-                line += &format!(" {an}–{bn} not compared (see {why});");
-                continue;
-            }
-            let (worst, compared) = compare(&name, (an, a), (bn, bv), report, &mut failures);
-            if compared == 0 {
-                failures.push(format!("{name}: {an}–{bn} compared no block"));
-            }
-            line += &format!(" {an}–{bn} worst {worst:.2} SE over {compared} blocks;");
-        }
-        println!("{line}");
+        agreement(&path, Opts::default(), &mut failures);
     }
     assert!(failures.is_empty(), "{}", failures.join("\n"));
+}
+
+/// The methods agree with every sampler and filter too (each sampler with another filter,
+/// on the scenes of diffuse, glossy and caustic light): the samplers keep every estimator
+/// unbiased, and splats spread by the filter the camera samples by.
+#[test]
+fn pt_lt_and_bdpt_converge_to_the_same_image_with_every_sampler_and_filter() {
+    let mut failures = Vec::new();
+    for (sampler, filter) in [
+        (SamplerKind::Sobol, FilterKind::Tent),
+        (SamplerKind::Stratified, FilterKind::Gaussian),
+    ] {
+        for name in ["cornell.toml", "glossy.toml", "caustic.toml"] {
+            let o = Opts {
+                sampler,
+                filter: Filter::new(filter, None),
+                ..Opts::default()
+            };
+            agreement(&scene_path(name), o, &mut failures);
+        }
+    }
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+}
+
+/// PT, LT and BDPT of the scene at `path`, with the sampler and filter of `with`, compared
+/// block by block over independent seeds; deviations go to `failures`.
+fn agreement(path: &Path, with: Opts, failures: &mut Vec<String>) {
+    let (w, h, b) = (16u32, 12u32, 4u32);
+    let report = std::env::var("METHODS_REPORT").is_ok();
+    let name = path.file_name().unwrap().to_string_lossy().into_owned();
+    let scene = load(path, w, h);
+    let depth = scene.settings().max_depth.min(8);
+    let base = Opts {
+        spp: 64,
+        seed: 100,
+        max_depth: Some(depth),
+        ..with
+    };
+    let k = 32;
+    let stats = |scene: &Scene, regions: &[&[bool]], method, seed, spp| {
+        let o = Opts {
+            method,
+            seed,
+            spp,
+            ..base
+        };
+        region_stats(scene, o, k, b, regions)
+    };
+    // Light tracing is compared over the pixels it can render, and without the
+    // background's light, which its subpaths (starting on lights) cannot carry.
+    let dark = without_background(path, w, h);
+    let (all, visible) = (all_pixels(&scene), lt_visible(&scene));
+    let (pt, bd) = match &dark {
+        None => (
+            stats(&scene, &[&all, &visible], Method::Pt, 100, 64),
+            stats(&scene, &[&all, &visible], Method::Bdpt, 200, 64),
+        ),
+        Some(dark) => {
+            let pair = |method, seed| {
+                let mut v = stats(&scene, &[&all], method, seed, 64);
+                v.extend(stats(dark, &[&visible], method, seed, 64));
+                v
+            };
+            (pair(Method::Pt, 100), pair(Method::Bdpt, 200))
+        }
+    };
+    let lt = &stats(
+        dark.as_ref().unwrap_or(&scene),
+        &[&visible],
+        Method::Lt,
+        300,
+        128,
+    )[0];
+    let pt_ok = !PT_CANNOT.contains(&name.as_str());
+    let lt_ok = !LT_CANNOT.contains(&name.as_str());
+    let pairs = [
+        ("PT", &pt[0], "BDPT", &bd[0], pt_ok),
+        ("PT", &pt[1], "LT", lt, pt_ok && lt_ok),
+        ("BDPT", &bd[1], "LT", lt, lt_ok),
+    ];
+    let label = format!(
+        "{name} ({}, {})",
+        with.sampler.name(),
+        with.filter.kind.name()
+    );
+    let mut line = format!("{label}:");
+    for (an, a, bn, bv, meant) in pairs {
+        if !meant {
+            let why = if pt_ok { "LT_CANNOT" } else { "PT_CANNOT" };
+            line += &format!(" {an}–{bn} not compared (see {why});");
+            continue;
+        }
+        let (worst, compared) = compare(&label, (an, a), (bn, bv), report, failures);
+        if compared == 0 {
+            failures.push(format!("{label}: {an}–{bn} compared no block"));
+        }
+        line += &format!(" {an}–{bn} worst {worst:.2} SE over {compared} blocks;");
+    }
+    println!("{line}");
 }
 
 /// The scene at `path` with its background turned off, or `None` if it has none.
@@ -162,11 +198,21 @@ fn scalar_and_packet_agree_for_every_method_and_no_mode_makes_nan() {
     for path in shipped_scenes() {
         let name = path.file_name().unwrap().to_string_lossy().into_owned();
         let scene = load(&path, 24, 18);
-        for method in [Method::Lt, Method::Bdpt] {
+        let samplings = [
+            (SamplerKind::Independent, FilterKind::Box),
+            (SamplerKind::Sobol, FilterKind::Gaussian),
+            (SamplerKind::Stratified, FilterKind::Tent),
+        ];
+        for (method, (sampler, filter)) in [Method::Lt, Method::Bdpt]
+            .into_iter()
+            .flat_map(|m| samplings.map(|s| (m, s)))
+        {
             let o = Opts {
                 method,
                 spp: 2,
                 max_depth: Some(6),
+                sampler,
+                filter: Filter::new(filter, None),
                 ..Opts::default()
             };
             let packet = render(&scene, o);
@@ -181,12 +227,12 @@ fn scalar_and_packet_agree_for_every_method_and_no_mode_makes_nan() {
             assert_eq!(
                 packet.rgb(),
                 scalar.rgb(),
-                "{name} {method:?}: scalar and packet differ"
+                "{name} {method:?} {sampler:?} {filter:?}: scalar and packet differ"
             );
             assert_eq!(
                 packet.rgb(),
                 one.rgb(),
-                "{name} {method:?}: 1 and 2 threads differ"
+                "{name} {method:?} {sampler:?} {filter:?}: 1 and 2 threads differ"
             );
             for mis in [MisMode::Power, MisMode::Balance, MisMode::Uniform] {
                 if method == Method::Lt && mis != MisMode::Power {
