@@ -7,13 +7,14 @@ use anyhow::{Result, bail};
 
 use super::{check_depth, check_size, check_threads, positive_finite};
 use crate::integrator::Method;
+use crate::sampler::{Filter, FilterKind, SamplerKind};
 use crate::scene::{Scene, limits};
 use crate::tools::curve::{self, Reference, XAxis};
 use crate::tracer::Backend;
 
-pub(super) const ABOUT: &str = "Render a scene progressively with each (method, backend) pair, \
+pub(super) const ABOUT: &str = "Render a scene progressively with each (method, sampler, backend), \
 measuring the error against a reference after every pass (passes grow geometrically, so the \
-checkpoints are log-spaced in time). Writes DIR/curve.csv (method,backend,seconds,spp,rays,\
+checkpoints are log-spaced in time). Writes DIR/curve.csv (method,sampler,backend,seconds,spp,rays,\
 rmse,relmse), DIR/curve.svg and DIR/curve.png (log-log relative MSE against time or spp, \
 with a 1/x guide), and prints the time each series needs to reach --target and its \
 efficiency 1/(relMSE x seconds) relative to PT on the scalar backend. The budget is the \
@@ -71,6 +72,23 @@ pub(super) struct CurveArgs {
     /// Seed of the curves.
     #[arg(long, default_value_t = 1)]
     seed: u64,
+    /// Samplers, comma-separated: one series per sampler (and method and backend). A
+    /// stratified series renders 1, 2, 4, … spp afresh, since its strata are those of the
+    /// render's sample count.
+    #[arg(
+        long,
+        alias = "sampler",
+        value_enum,
+        value_delimiter = ',',
+        default_value = "independent"
+    )]
+    samplers: Vec<SamplerKind>,
+    /// Pixel filter of every series and of a rendered reference.
+    #[arg(long, value_enum, default_value_t = FilterKind::Box)]
+    filter: FilterKind,
+    /// The filter's radius in pixels [default: box 0.5, tent 1, gaussian 1.5].
+    #[arg(long, allow_hyphen_values = true)]
+    filter_radius: Option<f32>,
 }
 
 pub(super) fn run(a: CurveArgs) -> Result<i32> {
@@ -109,6 +127,8 @@ pub(super) fn run(a: CurveArgs) -> Result<i32> {
         },
         seed: a.seed,
         max_depth,
+        samplers: a.samplers.clone(),
+        filter: super::filter_of(Some(a.filter), a.filter_radius, Filter::default())?,
     };
     let mut err = std::io::stderr().lock();
     let points = curve::run(&settings, scene, &mut err)?;

@@ -65,9 +65,15 @@ pub(super) struct SpeedupArgs {
     /// Longest path in segments [default: the scene's].
     #[arg(long)]
     max_depth: Option<u32>,
-    /// Where the samples' numbers come from.
-    #[arg(long, value_enum, default_value_t = SamplerKind::Independent)]
-    sampler: SamplerKind,
+    /// Samplers, comma-separated; the first is the one the others' cost is taken against.
+    #[arg(
+        long,
+        alias = "sampler",
+        value_enum,
+        value_delimiter = ',',
+        default_value = "independent"
+    )]
+    samplers: Vec<SamplerKind>,
     /// Next-event estimation (path tracing only).
     #[arg(long, value_enum, default_value_t = OnOff::On)]
     nee: OnOff,
@@ -96,6 +102,11 @@ pub(super) fn run(a: SpeedupArgs) -> Result<i32> {
     for (i, b) in a.backends.iter().enumerate() {
         if a.backends[..i].contains(b) {
             bail!("--backends names {} twice", b.name());
+        }
+    }
+    for (i, k) in a.samplers.iter().enumerate() {
+        if a.samplers[..i].contains(k) {
+            bail!("--samplers names {} twice", k.name());
         }
     }
     let threads = match &a.threads {
@@ -128,7 +139,7 @@ pub(super) fn run(a: SpeedupArgs) -> Result<i32> {
         threads,
         backends: a.backends.clone(),
         rounds: a.rounds,
-        sampler: a.sampler,
+        samplers: a.samplers.clone(),
     };
     let scene = scene.with_size(w, h);
     let bar = (!a.quiet && std::io::stderr().is_terminal()).then(|| {

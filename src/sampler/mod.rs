@@ -49,7 +49,8 @@ pub const PER_VERTEX: u32 = 7;
 pub const CAMERA_DIMS: u32 = 2;
 
 /// How the numbers of the budget are made.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, clap::ValueEnum, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
 pub enum SamplerKind {
     /// Independent uniform numbers, one stream per pixel sample.
     #[default]
@@ -146,11 +147,29 @@ pub struct Draws<L: Lanes> {
     pub(crate) strata: Strata,
     /// The independent stream (every number, for the independent sampler).
     pub(crate) rng: LaneRng<L>,
-    /// Per lane: the pixel's scrambling key, the sample's index, the vertex drawing.
+    /// Per lane: the pixel's scrambling key, the sample's index (bit-reversed for the Sobol
+    /// sampler, whose scrambles read it so), the vertex drawing.
     pub(crate) key: I<L>,
     pub(crate) index: I<L>,
     pub(crate) vertex: I<L>,
+    /// One lane only: the Sobol numbers of vertex `cached`, made eight at a time (see
+    /// [`Draws::vertex_numbers`]).
+    cache: [f32; 8],
+    cached: i32,
 }
+
+/// Where each number of a vertex's budget sits among the eight made at once: its
+/// dimension's offset in the vertex and its component.
+const VERTEX_LANES: [(u32, u32); 8] = [
+    (0, 0),
+    (1, 0),
+    (1, 1),
+    (3, 0),
+    (4, 0),
+    (4, 1),
+    (6, 0),
+    (6, 0),
+];
 
 impl<L: Lanes> Draws<L> {
     /// The draws of sample `index` of pixel `pixel`, `at(l)` in lane `l`, starting at the
@@ -161,11 +180,16 @@ impl<L: Lanes> Draws<L> {
             let (pixel, index) = at(l);
             stream_state(s.seed, pixel, index)
         });
+        let index = |l: usize| at(l).1 as u32;
         let (key, index) = match s.kind {
             SamplerKind::Independent => (I::<L>::splat(0), I::<L>::splat(0)),
-            _ => (
+            SamplerKind::Stratified => (
                 I::<L>::from_fn(|l| pixel_key(s.seed, at(l).0) as i32),
-                I::<L>::from_fn(|l| at(l).1 as u32 as i32),
+                I::<L>::from_fn(|l| index(l) as i32),
+            ),
+            SamplerKind::Sobol => (
+                I::<L>::from_fn(|l| pixel_key(s.seed, at(l).0) as i32),
+                I::<L>::from_fn(|l| index(l).reverse_bits() as i32),
             ),
         };
         Draws {
@@ -175,6 +199,8 @@ impl<L: Lanes> Draws<L> {
             key,
             index,
             vertex: I::<L>::splat(-1),
+            cache: [0.0; 8],
+            cached: i32::MIN,
         }
     }
 
@@ -182,6 +208,7 @@ impl<L: Lanes> Draws<L> {
     pub fn independent(rng: LaneRng<L>) -> Draws<L> {
         Draws {
             rng,
+            cached: i32::MIN,
             ..Draws::default()
         }
     }
@@ -251,6 +278,15 @@ impl<L: Lanes> Draws<L> {
         if !within.any() {
             return u;
         }
+        if L::N == 1 && self.kind == SamplerKind::Sobol && slot != Slot::Camera {
+            let v = self.vertex.lane(0);
+            if self.cached != v {
+                self.cache = self.vertex_numbers(v);
+                self.cached = v;
+            }
+            let lane = |c: u32| VERTEX_LANES.iter().position(|&q| q == (offset, c));
+            return [lane(0), lane(1)].map(|k| F::<L>::splat(k.map_or(0.0, |k| self.cache[k])));
+        }
         let dim = match slot {
             Slot::Camera => I::<L>::splat(0),
             _ => self
@@ -260,8 +296,8 @@ impl<L: Lanes> Draws<L> {
         };
         let v = match self.kind {
             SamplerKind::Sobol => {
-                let (seed, index) = sobol::seed::<L>(self.key, dim, self.index);
-                sobol::sample::<L>(index, seed, dims).map(sobol::unit::<L>)
+                let seed = sobol::seed::<L>(self.key, dim);
+                sobol::sample::<L>(self.index, seed, dims).map(sobol::unit::<L>)
             }
             _ => std::array::from_fn(|c| {
                 F::<L>::from_fn(|l| {
@@ -280,6 +316,25 @@ impl<L: Lanes> Draws<L> {
             F::<L>::select(within, v[0], u[0]),
             F::<L>::select(within, v[1], u[1]),
         ]
+    }
+}
+
+impl<L: Lanes> Draws<L> {
+    /// The Sobol numbers of vertex `v` of a one-lane sample, eight at a time
+    /// ([`VERTEX_LANES`]): at width one each number is a chain of dependent multiplies,
+    /// which eight lanes of one sample's dimensions run side by side. Each is bit for bit
+    /// the number the lanes of eight samples make one at a time.
+    fn vertex_numbers(&self, v: i32) -> [f32; 8] {
+        use crate::lanes::W8;
+        let base = CAMERA_DIMS as i32 + v * PER_VERTEX as i32;
+        let dim = I::<W8>::from_fn(|l| base + VERTEX_LANES[l].0 as i32);
+        let seed = sobol::seed::<W8>(I::<W8>::splat(self.key.lane(0)), dim);
+        let [a, b] = sobol::sample::<W8>(I::<W8>::splat(self.index.lane(0)), seed, Dims::Both)
+            .map(sobol::unit::<W8>);
+        std::array::from_fn(|l| match VERTEX_LANES[l].1 {
+            0 => a.lane(l),
+            _ => b.lane(l),
+        })
     }
 }
 

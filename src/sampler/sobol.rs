@@ -1,23 +1,22 @@
 //! The padded Sobol sampler: every 1-D number and 2-D pair is taken from the first two
-//! dimensions of Burley's Owen-scrambled, shuffled Sobol sequence, seeded by (pixel,
-//! dimension). Those two dimensions form a (0,2)-sequence, which Owen scrambling keeps:
-//! every aligned run of 2^m samples of a pixel puts one point into each elementary
-//! interval of area 2^-m, and so does every prefix of 2^m samples, which the shuffle (an
-//! Owen scramble of the index's digits) preserves.
+//! dimensions of an Owen-scrambled, shuffled Sobol sequence (Burley, "Practical Hash-based
+//! Owen Scrambling", 2020), seeded by (pixel, dimension). Those two dimensions form a
+//! (0,2)-sequence, which Owen scrambling keeps: every aligned run of 2^m samples of a
+//! pixel puts one point into each elementary interval of area 2^-m, and so does every
+//! prefix of 2^m samples, which the shuffle (an Owen scramble of the index's digits)
+//! preserves.
 //!
-//! The arithmetic is that of the `sobol_burley` crate's `sample(index, d, seed)` for
-//! d = 0, 1, bit for bit (a test holds the two equal), written over the lane width so that
-//! eight samples take one pass of SIMD integer operations: the crate computes one number
-//! at a time with a table walk, which measured at a sixth of the independent sampler's
-//! speed on the packet backend. Here the first dimension's generator matrix is the
-//! identity and the second's is Pascal's triangle mod 2, whose product with a bit vector
-//! is a superset sum over bit positions (Lucas' theorem): five shift-and-xor steps.
+//! The building blocks are the `sobol_burley` crate's (its hash, its Laine–Karras-style
+//! scramble, its 2^16-point tables for the first two dimensions: a test holds each equal),
+//! written over the lane width so that eight samples take one pass of SIMD integer
+//! operations; calling the crate's `sample` lane by lane measured at a sixth of the
+//! independent sampler's speed on the packet backend. The first dimension's generator
+//! matrix is the identity, the second's Pascal's triangle mod 2, whose product with a bit
+//! vector is a superset sum over bit positions (Lucas' theorem): five shift-and-xor
+//! steps. One hash per (pixel, dimension) seeds both the shuffle and, through cheap
+//! mixes of it, the two output scrambles; the crate hashes each of the three.
 
 use crate::lanes::{Bits, F, I, Int, Lanes, Real};
-
-/// Indices of one scrambling: the crate's sequence holds 2^16 points; sample indices
-/// `k · 2^16 ..` take the scrambling of another seed.
-const PERIOD_BITS: i32 = 16;
 
 /// Burley's hash (the crate's `hash`): a 32-bit mix, nonzero at zero.
 #[inline(always)]
@@ -68,37 +67,38 @@ pub(super) enum Dims {
     Both,
 }
 
-/// The first two dimensions (the second only for [`Dims::Both`]) of sample `index` of the
-/// sequence scrambled by `seed`, as 32-bit fractions (the crate's `sample(index, 0 | 1,
-/// seed)` before its conversion to float), for indices below 2^16.
+/// The first two dimensions (the second only for [`Dims::Both`]) of the sample whose
+/// bit-reversed index is `index_rev`, in the sequence of seed `seed` (a hash, from
+/// [`seed`]), as 32-bit fractions. The index's low 16 bits pick one of the tables' 2^16
+/// points; its high bits only change the shuffle, so each run of 2^16 samples is a fresh
+/// permutation of them.
 #[inline(always)]
-pub(super) fn sample<L: Lanes>(index: I<L>, seed: I<L>, dims: Dims) -> [I<L>; 2] {
+pub(super) fn sample<L: Lanes>(index_rev: I<L>, seed: I<L>, dims: Dims) -> [I<L>; 2] {
     let c = |x: u32| I::<L>::splat(x as i32);
-    let shuffled_rev =
-        owen_scramble_rev::<L>(index.reverse_bits(), hash::<L>(seed ^ c(0x79c6_8e4a)));
-    // The crate's table walk reads the top 16 bits: the index's low 16, shuffled.
+    let shuffled_rev = owen_scramble_rev::<L>(index_rev, seed);
+    // The shuffled index's low 16 bits, which the tables read.
     let shuffled = (shuffled_rev & c(0xffff_0000)).reverse_bits();
-    let seed = seed.wrapping_mul(c(0x9c8f_2d3b));
-    let first = owen_scramble_rev::<L>(shuffled, hash::<L>(seed ^ c(0x912f_69ba))).reverse_bits();
+    let first = owen_scramble_rev::<L>(shuffled, scramble::<L>(seed, 16, 0x9c8f_2d3b));
     let second = match dims {
         Dims::First => I::<L>::splat(0),
-        Dims::Both => {
-            owen_scramble_rev::<L>(pascal_rev::<L>(shuffled), hash::<L>(seed ^ c(0x174f_18ab)))
-                .reverse_bits()
-        }
+        Dims::Both => owen_scramble_rev::<L>(
+            pascal_rev::<L>(shuffled),
+            scramble::<L>(seed, 15, 0x2c1b_3c6d),
+        ),
     };
-    [first, second]
+    [first.reverse_bits(), second.reverse_bits()]
 }
 
-/// The scrambling seed of sample `index` of dimension `dim` in the pixel of key `key`, and
-/// the index within its period.
+/// An output scramble seed from the shuffle's: a cheap bijective mix of it.
 #[inline(always)]
-pub(super) fn seed<L: Lanes>(key: I<L>, dim: I<L>, index: I<L>) -> (I<L>, I<L>) {
-    let c = |x: u32| I::<L>::splat(x as i32);
-    let period = index.shr_logical(PERIOD_BITS);
-    let s = hash::<L>(key ^ dim.wrapping_mul(c(0x9e37_79b9)));
-    let s = hash::<L>(s ^ period.wrapping_mul(c(0x85eb_ca6b)));
-    (s, index & c((1 << PERIOD_BITS) - 1))
+fn scramble<L: Lanes>(seed: I<L>, shift: i32, odd: u32) -> I<L> {
+    (seed ^ seed.shr_logical(shift)).wrapping_mul(I::<L>::splat(odd as i32))
+}
+
+/// The seed of dimension `dim` in the pixel of key `key`.
+#[inline(always)]
+pub(super) fn seed<L: Lanes>(key: I<L>, dim: I<L>) -> I<L> {
+    hash::<L>(key ^ dim.wrapping_mul(I::<L>::splat(0x9e37_79b9_u32 as i32)))
 }
 
 /// A 32-bit fraction as a float in [0, 1): its top 24 bits.
@@ -112,35 +112,54 @@ mod tests {
     use super::*;
     use crate::lanes::{W1, W8};
 
-    /// Both widths make the crate's numbers, bit for bit.
+    /// The lanes' blocks are the crate's: its hash and scramble, and its tables of the
+    /// first two dimensions (for every 16-bit index).
     #[test]
-    fn matches_sobol_burley() {
-        let mut k = 0u32;
-        for seed in [0u32, 1, 0xdead_beef, 0x8000_0000, 12345] {
-            for index in (0..1u32 << 16).step_by(7).chain([65535]) {
-                let [a, b] = sample::<W1>(index as i32, seed as i32, Dims::Both);
-                for (d, got) in [(0, a), (1, b)] {
-                    let want = sobol_burley::sample(index, d, seed);
-                    let got = ((got as u32) >> 9) as f32 * (1.0 / (1u32 << 23) as f32);
-                    assert_eq!(
-                        got.to_bits(),
-                        want.to_bits(),
-                        "index {index} dim {d} seed {seed}"
-                    );
-                }
-                k += 1;
-            }
+    fn blocks_match_sobol_burley() {
+        use sobol_burley::parts;
+        let mut x = 1u32;
+        for _ in 0..100_000 {
+            x = x.wrapping_mul(0x9e37_79b1).wrapping_add(0x7f4a_7c15);
+            let y = x.rotate_left(13) ^ 0x1234_5678;
+            assert_eq!(hash::<W1>(x as i32) as u32, parts::hash(x));
+            assert_eq!(
+                owen_scramble_rev::<W1>(x as i32, y as i32) as u32,
+                parts::owen_scramble_rev(x, y)
+            );
         }
-        assert!(k > 40_000);
-        let idx = [0i32, 1, 2, 3, 1000, 40_000, 65_535, 77];
-        let seeds = [5i32, -1, 0, 99, 1 << 30, 7, 123_456, -77];
-        let [a8, b8] = sample::<W8>(
-            I::<W8>::from_fn(|l| idx[l]),
-            I::<W8>::from_fn(|l| seeds[l]),
-            Dims::Both,
-        );
+        for i in 0..1u32 << 16 {
+            let rev = i.reverse_bits();
+            assert_eq!(i, parts::sobol_rev(rev, 0), "dimension 0, index {i}");
+            assert_eq!(
+                pascal_rev::<W1>(i as i32) as u32,
+                parts::sobol_rev(rev, 1),
+                "index {i}"
+            );
+        }
+    }
+
+    /// So a sample is the crate's composition of them, and both widths agree lane by lane.
+    #[test]
+    fn samples_are_the_crates_composition_at_both_widths() {
+        use sobol_burley::parts;
+        let idx = [0u32, 1, 2, 3, 1000, 40_000, 65_535, 70_000];
+        let seeds = [5u32, u32::MAX, 0, 99, 1 << 30, 7, 123_456, 0x8000_0000];
+        let rev = I::<W8>::from_fn(|l| idx[l].reverse_bits() as i32);
+        let [a8, b8] = sample::<W8>(rev, I::<W8>::from_fn(|l| seeds[l] as i32), Dims::Both);
         for l in 0..8 {
-            let [a, b] = sample::<W1>(idx[l], seeds[l], Dims::Both);
+            let (i, s) = (idx[l], seeds[l]);
+            let shuffled_rev = parts::owen_scramble_rev(i.reverse_bits(), s);
+            let mix = |k: u32, odd: u32| (s ^ (s >> k)).wrapping_mul(odd);
+            let d0 =
+                parts::owen_scramble_rev(parts::sobol_rev(shuffled_rev, 0), mix(16, 0x9c8f_2d3b));
+            let d1 =
+                parts::owen_scramble_rev(parts::sobol_rev(shuffled_rev, 1), mix(15, 0x2c1b_3c6d));
+            let [a, b] = sample::<W1>(i.reverse_bits() as i32, s as i32, Dims::Both);
+            assert_eq!(
+                (a as u32, b as u32),
+                (d0.reverse_bits(), d1.reverse_bits()),
+                "lane {l}"
+            );
             assert_eq!((a8.lane(l), b8.lane(l)), (a, b), "lane {l}");
         }
     }

@@ -14,6 +14,7 @@ use crate::integrator::mis::MisMode;
 use crate::integrator::pt::PtConfig;
 use crate::metrics::{RELMSE_EPSILON, compare};
 use crate::render::{Budget, Job, render, render_observed};
+use crate::sampler::{Filter, SamplerKind};
 use crate::scene::Scene;
 use crate::tools::plot::{self, LogLog, Series};
 use crate::tracer::Backend;
@@ -53,6 +54,10 @@ pub struct Settings {
     pub reference: Reference,
     pub seed: u64,
     pub max_depth: u32,
+    /// One series per sampler (and method and backend).
+    pub samplers: Vec<SamplerKind>,
+    /// The pixel filter of every series and of a rendered reference.
+    pub filter: Filter,
 }
 
 /// One measurement.
@@ -60,6 +65,7 @@ pub struct Settings {
 pub struct Point {
     pub method: Method,
     pub backend: Backend,
+    pub sampler: SamplerKind,
     pub seconds: f64,
     pub spp: u32,
     pub rays: u64,
@@ -81,25 +87,28 @@ fn reference_seed(seed: u64) -> u64 {
     seed ^ 0x5245_4645_5245_4e43
 }
 
-fn job(
-    backend: Backend,
-    threads: usize,
-    seed: u64,
-    budget: Budget,
+/// What one series renders with.
+#[derive(Clone, Copy, Debug)]
+struct SeriesOf {
     method: Method,
-    depth: u32,
-) -> Job {
+    backend: Backend,
+    sampler: SamplerKind,
+}
+
+fn job(s: &Settings, series: SeriesOf, seed: u64, budget: Budget) -> Job {
     Job {
-        method,
+        method: series.method,
         mis: MisMode::Power,
         strategies: None,
+        sampler: series.sampler,
+        filter: s.filter,
         ..Job::pt(
-            backend,
-            threads,
+            series.backend,
+            s.threads,
             seed,
             budget,
             PtConfig {
-                max_depth: depth,
+                max_depth: s.max_depth,
                 ..PtConfig::default()
             },
         )
@@ -126,7 +135,7 @@ fn reference(s: &Settings, scene: &Scene, log: &mut dyn Write) -> Result<(Vec<f3
             let src = std::fs::read(&s.scene)
                 .with_context(|| format!("{}: cannot read", s.scene.display()))?;
             let mut h = fnv(&src, 0xcbf2_9ce4_8422_2325);
-            let key = format!(
+            let mut key = format!(
                 "neumann {} {}x{} {} spp {} depth {} seed {}",
                 env!("CARGO_PKG_VERSION"),
                 s.width,
@@ -136,6 +145,9 @@ fn reference(s: &Settings, scene: &Scene, log: &mut dyn Write) -> Result<(Vec<f3
                 s.max_depth,
                 reference_seed(s.seed)
             );
+            if !s.filter.is_pixel_box() {
+                key += &format!(" filter {} {}", s.filter.kind.name(), s.filter.radius);
+            }
             h = fnv(key.as_bytes(), h);
             let path = s.out.join(format!("reference-{h:016x}.exr"));
             if path.exists() {
@@ -151,16 +163,14 @@ fn reference(s: &Settings, scene: &Scene, log: &mut dyn Write) -> Result<(Vec<f3
                 method.name()
             )?;
             let stop = AtomicBool::new(false);
+            let of = SeriesOf {
+                method: *method,
+                backend: Backend::Packet,
+                sampler: SamplerKind::Independent,
+            };
             let out = render(
                 scene,
-                &job(
-                    Backend::Packet,
-                    s.threads,
-                    reference_seed(s.seed),
-                    Budget::Spp(*spp),
-                    *method,
-                    s.max_depth,
-                ),
+                &job(s, of, reference_seed(s.seed), Budget::Spp(*spp)),
                 &stop,
                 &|_, _| {},
             )?;
@@ -184,64 +194,98 @@ pub fn run(s: &Settings, scene: Scene, log: &mut dyn Write) -> Result<Vec<Point>
     image_io::check_writable(&s.out.join("curve.csv"))?;
     let scene = scene.with_size(s.width, s.height);
     let (refimg, _) = reference(s, &scene, log)?;
-    let series = s.methods.len() * s.backends.len();
-    let each = s.budget / series as f64;
-    let mut points = Vec::new();
-    for &method in &s.methods {
-        for &backend in &s.backends {
-            let stop = AtomicBool::new(false);
-            let mut mine = Vec::new();
-            let out = render_observed(
-                &scene,
-                &job(
-                    backend,
-                    s.threads,
-                    s.seed,
-                    Budget::Seconds(each),
+    let all: Vec<SeriesOf> = s
+        .methods
+        .iter()
+        .flat_map(|&method| {
+            s.samplers.iter().flat_map(move |&sampler| {
+                s.backends.iter().map(move |&backend| SeriesOf {
                     method,
-                    s.max_depth,
-                ),
-                &stop,
-                &|_, _| {},
-                &mut |c| {
-                    let m = compare(&c.film.rgb(), &refimg, s.width, s.height, RELMSE_EPSILON);
-                    mine.push(Point {
-                        method,
-                        backend,
-                        seconds: c.seconds,
-                        spp: c.spp,
-                        rays: c.rays.total(),
-                        rmse: m.rmse,
-                        relmse: m.relmse,
-                    });
-                },
+                    backend,
+                    sampler,
+                })
+            })
+        })
+        .collect();
+    let each = s.budget / all.len() as f64;
+    let mut points = Vec::new();
+    for of in all {
+        let mine = series(s, &scene, &refimg, of, each)?;
+        if let Some(last) = mine.last() {
+            writeln!(
+                log,
+                "{} {} {}: {} spp, relMSE {:.3e}, {} checkpoints",
+                of.method.name(),
+                of.sampler.name(),
+                of.backend.name(),
+                last.spp,
+                last.relmse,
+                mine.len()
             )?;
-            if let Some(last) = mine.last() {
-                writeln!(
-                    log,
-                    "{} {}: {:.1} s, {} spp, relMSE {:.3e}, {} checkpoints",
-                    method.name(),
-                    backend.name(),
-                    out.seconds,
-                    last.spp,
-                    last.relmse,
-                    mine.len()
-                )?;
-            }
-            points.extend(mine);
         }
+        points.extend(mine);
     }
     write_csv(&s.out.join("curve.csv"), &points)?;
     chart(s, &points)?;
     Ok(points)
 }
 
+/// One series' points within `seconds`. A progressive render measured after every pass,
+/// except for the stratified sampler, whose strata are those of the render's sample count:
+/// it renders 1, 2, 4, … spp afresh, each point that render's own time, while the next
+/// (twice as long) fits in what is left.
+fn series(
+    s: &Settings,
+    scene: &Scene,
+    refimg: &[f32],
+    of: SeriesOf,
+    seconds: f64,
+) -> Result<Vec<Point>> {
+    let stop = AtomicBool::new(false);
+    let mut mine = Vec::new();
+    let mut measure = |c: &crate::render::Checkpoint| {
+        let m = compare(&c.film.rgb(), refimg, s.width, s.height, RELMSE_EPSILON);
+        mine.push(Point {
+            method: of.method,
+            backend: of.backend,
+            sampler: of.sampler,
+            seconds: c.seconds,
+            spp: c.spp,
+            rays: c.rays.total(),
+            rmse: m.rmse,
+            relmse: m.relmse,
+        });
+    };
+    if of.sampler != SamplerKind::Stratified {
+        let j = job(s, of, s.seed, Budget::Seconds(seconds));
+        render_observed(scene, &j, &stop, &|_, _| {}, &mut measure)?;
+        return Ok(mine);
+    }
+    let (mut spent, mut spp) = (0.0, 1u32);
+    loop {
+        let j = job(s, of, s.seed, Budget::Spp(spp));
+        let out = render(scene, &j, &stop, &|_, _| {})?;
+        measure(&crate::render::Checkpoint {
+            film: &out.film,
+            spp: out.spp,
+            seconds: out.seconds,
+            rays: out.rays,
+        });
+        spent += out.seconds;
+        if spent + 2.0 * out.seconds > seconds || spp >= crate::scene::limits::MAX_SPP / 2 {
+            return Ok(mine);
+        }
+        spp *= 2;
+    }
+}
+
 fn write_csv(path: &Path, points: &[Point]) -> Result<()> {
-    let mut text = String::from("method,backend,seconds,spp,rays,rmse,relmse\n");
+    let mut text = String::from("method,sampler,backend,seconds,spp,rays,rmse,relmse\n");
     for p in points {
         text += &format!(
-            "{},{},{:.6},{},{},{:.6e},{:.6e}\n",
+            "{},{},{},{:.6},{},{},{:.6e},{:.6e}\n",
             p.method.name(),
+            p.sampler.name(),
             p.backend.name(),
             p.seconds,
             p.spp,
@@ -261,16 +305,17 @@ fn label(m: Method) -> &'static str {
     }
 }
 
-/// Groups points by (method, backend), in first-seen order.
-fn by_series(points: &[Point]) -> Vec<(Method, Backend, Vec<&Point>)> {
-    let mut v: Vec<(Method, Backend, Vec<&Point>)> = Vec::new();
+/// A series' points, by (method, sampler, backend).
+type Group<'a> = ((Method, SamplerKind, Backend), Vec<&'a Point>);
+
+/// Groups points by series, in first-seen order.
+fn by_series(points: &[Point]) -> Vec<Group<'_>> {
+    let mut v: Vec<Group> = Vec::new();
     for p in points {
-        match v
-            .iter_mut()
-            .find(|(m, b, _)| *m == p.method && *b == p.backend)
-        {
-            Some(e) => e.2.push(p),
-            None => v.push((p.method, p.backend, vec![p])),
+        let key = (p.method, p.sampler, p.backend);
+        match v.iter_mut().find(|(k, _)| *k == key) {
+            Some(e) => e.1.push(p),
+            None => v.push((key, vec![p])),
         }
     }
     v
@@ -282,16 +327,30 @@ fn chart(s: &Settings, points: &[Point]) -> Result<()> {
         XAxis::Spp => p.spp as f64,
     };
     let groups = by_series(points);
+    // A colour per (method, sampler); the scalar backend dashed.
+    let mut pairs: Vec<(Method, SamplerKind)> = Vec::new();
+    for ((m, k, _), _) in &groups {
+        if !pairs.contains(&(*m, *k)) {
+            pairs.push((*m, *k));
+        }
+    }
+    let samplers = s.samplers.len() > 1;
     let series: Vec<Series> = groups
         .iter()
-        .map(|(m, b, ps)| Series {
-            name: format!("{} ({})", label(*m), b.name()),
+        .map(|((m, k, b), ps)| Series {
+            name: match samplers {
+                true => format!("{} {} ({})", label(*m), k.name(), b.name()),
+                false => format!("{} ({})", label(*m), b.name()),
+            },
             points: ps.iter().map(|p| (x(p), p.relmse)).collect(),
             dashed: *b == Backend::Scalar,
-            colour: match m {
-                Method::Pt => 0,
-                Method::Lt => 2,
-                Method::Bdpt => 1,
+            colour: match samplers {
+                true => pairs.iter().position(|q| *q == (*m, *k)).unwrap_or(0),
+                false => match m {
+                    Method::Pt => 0,
+                    Method::Lt => 2,
+                    Method::Bdpt => 1,
+                },
             },
         })
         .collect();
@@ -349,14 +408,15 @@ pub fn table(points: &[Point], target: f64, out: &mut dyn Write) -> Result<()> {
     let eff = |ps: &[&Point]| ps.last().map(|p| 1.0 / (p.relmse * p.seconds));
     let base = groups
         .iter()
-        .find(|(m, b, _)| *m == Method::Pt && *b == Backend::Scalar)
+        .find(|((m, _, b), _)| *m == Method::Pt && *b == Backend::Scalar)
         .or(groups.first())
-        .and_then(|g| eff(&g.2))
+        .and_then(|g| eff(&g.1))
         .unwrap_or(1.0);
     writeln!(
         out,
-        "{:<8} {:<8} {:>9} {:>6} {:>12} {:>16} {:>11}",
+        "{:<8} {:<12} {:<8} {:>9} {:>6} {:>12} {:>16} {:>11}",
         "method",
+        "sampler",
         "backend",
         "seconds",
         "spp",
@@ -364,15 +424,16 @@ pub fn table(points: &[Point], target: f64, out: &mut dyn Write) -> Result<()> {
         format!("t(relMSE={target:.0e})"),
         "efficiency"
     )?;
-    for (m, b, ps) in &groups {
+    for ((m, k, b), ps) in &groups {
         let last = ps.last().expect("non-empty group");
         let t = time_to(ps, target)
             .map(|t| format!("{t:.3} s"))
             .unwrap_or_else(|| "not reached".into());
         writeln!(
             out,
-            "{:<8} {:<8} {:>9.2} {:>6} {:>12.3e} {:>16} {:>10.2}×",
+            "{:<8} {:<12} {:<8} {:>9.2} {:>6} {:>12.3e} {:>16} {:>10.2}×",
             m.name(),
+            k.name(),
             b.name(),
             last.seconds,
             last.spp,
@@ -392,6 +453,7 @@ mod tests {
         Point {
             method: Method::Pt,
             backend: Backend::Packet,
+            sampler: SamplerKind::Independent,
             seconds,
             spp: 1,
             rays: 0,

@@ -32,7 +32,8 @@ pub struct Settings {
     /// The first is the reference the others' speed-ups are taken against.
     pub backends: Vec<Backend>,
     pub rounds: usize,
-    pub sampler: SamplerKind,
+    /// The first is the reference the others' cost is taken against, per backend.
+    pub samplers: Vec<SamplerKind>,
 }
 
 /// The lower quartile, median and upper quartile of `v` (linear interpolation between
@@ -59,14 +60,18 @@ pub fn quartiles(v: &[f64]) -> Option<[f64; 3]> {
 pub struct Row {
     pub threads: usize,
     pub backend: Backend,
+    pub sampler: SamplerKind,
     /// Samples per second of each round, in round order.
     pub samples_per_s: Vec<f64>,
     pub median_samples_per_s: f64,
     pub best_samples_per_s: f64,
-    /// Quartiles of the per-round ratio to the first backend at the same thread count
-    /// (`None` for the first backend itself).
+    /// Quartiles of the per-round ratio to the first backend at the same thread count and
+    /// sampler (`None` for the first backend itself).
     pub speedup_quartiles: Option<[f64; 3]>,
-    /// Every image of this row equals the first image of the run bit for bit.
+    /// Quartiles of the per-round ratio to the first sampler at the same thread count and
+    /// backend (`None` for the first sampler itself).
+    pub sampler_quartiles: Option<[f64; 3]>,
+    /// Every image of this row equals the first image of its sampler bit for bit.
     pub identical: bool,
 }
 
@@ -78,47 +83,54 @@ pub fn run(
     stop: &AtomicBool,
     progress: &mut dyn FnMut(usize, usize),
 ) -> Result<Vec<Row>> {
-    if s.backends.is_empty() || s.threads.is_empty() || s.rounds == 0 {
-        bail!("nothing to time: give at least one backend, thread count and round");
+    if s.backends.is_empty() || s.threads.is_empty() || s.samplers.is_empty() || s.rounds == 0 {
+        bail!("nothing to time: give at least one backend, sampler, thread count and round");
     }
-    let pairs: Vec<(usize, Backend)> = s
+    // Every thread count's renders, (sampler, backend) in order; rows in that order too.
+    let variants: Vec<(SamplerKind, Backend)> = s
+        .samplers
+        .iter()
+        .flat_map(|&k| s.backends.iter().map(move |&b| (k, b)))
+        .collect();
+    let mut rows: Vec<Row> = s
         .threads
         .iter()
-        .flat_map(|&t| s.backends.iter().map(move |&b| (t, b)))
-        .collect();
-    let mut rows: Vec<Row> = pairs
-        .iter()
-        .map(|&(threads, backend)| Row {
-            threads,
-            backend,
-            samples_per_s: vec![0.0; s.rounds],
-            median_samples_per_s: 0.0,
-            best_samples_per_s: 0.0,
-            speedup_quartiles: None,
-            identical: true,
+        .flat_map(|&threads| {
+            variants.iter().map(move |&(sampler, backend)| Row {
+                threads,
+                backend,
+                sampler,
+                samples_per_s: vec![0.0; s.rounds],
+                median_samples_per_s: 0.0,
+                best_samples_per_s: 0.0,
+                speedup_quartiles: None,
+                sampler_quartiles: None,
+                identical: true,
+            })
         })
         .collect();
-    let total = s.rounds * pairs.len();
-    let mut reference: Option<Vec<u32>> = None;
+    let total = s.rounds * rows.len();
+    let mut reference: Vec<Option<Vec<u32>>> = vec![None; s.samplers.len()];
     let mut done = 0;
     for round in 0..s.rounds {
-        for (ti, &threads) in s.threads.iter().enumerate() {
+        for ti in 0..s.threads.len() {
             let order: Vec<usize> = if round % 2 == 0 {
-                (0..s.backends.len()).collect()
+                (0..variants.len()).collect()
             } else {
-                (0..s.backends.len()).rev().collect()
+                (0..variants.len()).rev().collect()
             };
-            for bi in order {
+            for vi in order {
+                let row = &mut rows[ti * variants.len() + vi];
                 let job = Job {
-                    backend: s.backends[bi],
-                    threads,
+                    backend: row.backend,
+                    threads: row.threads,
                     seed: s.seed,
                     budget: Budget::Spp(s.spp),
                     method: s.method,
                     pt: s.pt,
                     mis: s.mis,
                     strategies: None,
-                    sampler: s.sampler,
+                    sampler: row.sampler,
                     filter: Filter::default(),
                 };
                 let out = render::render(scene, &job, stop, &|_, _| {})?;
@@ -127,10 +139,9 @@ pub fn run(
                 }
                 let (_, _, samples) = out.film.sample_counts();
                 let bits: Vec<u32> = out.film.rgb().iter().map(|x| x.to_bits()).collect();
-                let row = &mut rows[ti * s.backends.len() + bi];
                 row.samples_per_s[round] = samples as f64 / out.seconds;
-                match &reference {
-                    None => reference = Some(bits),
+                match &mut reference[vi / s.backends.len()] {
+                    r @ None => *r = Some(bits),
                     Some(r) => row.identical &= *r == bits,
                 }
                 done += 1;
@@ -138,17 +149,22 @@ pub fn run(
             }
         }
     }
-    let nb = s.backends.len();
-    for ti in 0..s.threads.len() {
-        let first = rows[ti * nb].samples_per_s.clone();
-        for row in &mut rows[ti * nb..(ti + 1) * nb] {
-            let v = &row.samples_per_s;
-            row.median_samples_per_s = quartiles(v).map_or(0.0, |q| q[1]);
-            row.best_samples_per_s = v.iter().copied().fold(0.0, f64::max);
-            if row.backend != s.backends[0] {
-                let ratios: Vec<f64> = v.iter().zip(&first).map(|(x, y)| x / y).collect();
-                row.speedup_quartiles = quartiles(&ratios);
-            }
+    let ratios = |v: &[f64], base: &[f64]| {
+        let r: Vec<f64> = v.iter().zip(base).map(|(x, y)| x / y).collect();
+        quartiles(&r)
+    };
+    let (nv, nb) = (variants.len(), s.backends.len());
+    let speeds: Vec<Vec<f64>> = rows.iter().map(|r| r.samples_per_s.clone()).collect();
+    for (i, row) in rows.iter_mut().enumerate() {
+        let (ti, vi) = (i / nv, i % nv);
+        let v = &row.samples_per_s;
+        row.median_samples_per_s = quartiles(v).map_or(0.0, |q| q[1]);
+        row.best_samples_per_s = v.iter().copied().fold(0.0, f64::max);
+        if vi % nb != 0 {
+            row.speedup_quartiles = ratios(v, &speeds[ti * nv + vi - vi % nb]);
+        }
+        if vi >= nb {
+            row.sampler_quartiles = ratios(v, &speeds[ti * nv + vi % nb]);
         }
     }
     Ok(rows)
@@ -156,36 +172,55 @@ pub fn run(
 
 /// The rows as a table.
 pub fn table(rows: &[Row], reference: Backend, out: &mut dyn std::io::Write) -> Result<()> {
+    let samplers = rows.iter().any(|r| r.sampler_quartiles.is_some());
     writeln!(
         out,
-        "{:>7}  {:<7}  {:>9}  {:>9}  {:>8}  {:>13}  image",
-        "threads", "backend", "median", "best", "speed-up", "quartiles"
+        "{:>7}  {:<11}  {:<7}  {:>9}  {:>9}  {:>8}  {:>13}  {:>21}  image",
+        "threads",
+        "sampler",
+        "backend",
+        "median",
+        "best",
+        "speed-up",
+        "quartiles",
+        "vs first sampler"
     )?;
     writeln!(
         out,
-        "{:>7}  {:<7}  {:>9}  {:>9}",
-        "", "", "M samp/s", "M samp/s"
+        "{:>7}  {:<11}  {:<7}  {:>9}  {:>9}",
+        "", "", "", "M samp/s", "M samp/s"
     )?;
+    let show = |q: Option<[f64; 3]>, none: &str| match q {
+        Some([q1, m, q3]) => (format!("{m:.3}×"), format!("{q1:.3}–{q3:.3}")),
+        None => ("1".into(), none.to_string()),
+    };
     for r in rows {
-        let (speedup, q) = match r.speedup_quartiles {
-            Some([q1, m, q3]) => (format!("{m:.3}×"), format!("{q1:.3}–{q3:.3}")),
-            None => ("1".into(), "reference".into()),
+        let (speedup, q) = show(r.speedup_quartiles, "reference");
+        let vs = match (samplers, r.sampler_quartiles) {
+            (false, _) => String::new(),
+            (true, q) => {
+                let (m, range) = show(q, "reference");
+                format!("{m} ({range})")
+            }
         };
         writeln!(
             out,
-            "{:>7}  {:<7}  {:>9.3}  {:>9.3}  {:>8}  {:>13}  {}",
+            "{:>7}  {:<11}  {:<7}  {:>9.3}  {:>9.3}  {:>8}  {:>13}  {:>21}  {}",
             r.threads,
+            r.sampler.name(),
             r.backend.name(),
             r.median_samples_per_s / 1e6,
             r.best_samples_per_s / 1e6,
             speedup,
             q,
+            vs,
             if r.identical { "identical" } else { "DIFFERS" }
         )?;
     }
     writeln!(
         out,
-        "speed-up: median of the per-round ratios to {} at the same thread count",
+        "speed-up: median of the per-round ratios to {} at the same thread count and sampler; \
+         vs first sampler: to the first sampler at the same thread count and backend",
         reference.name()
     )?;
     Ok(())
@@ -228,16 +263,16 @@ mod tests {
             threads: vec![1, 2],
             backends: vec![Backend::Scalar, Backend::Packet],
             rounds: 3,
-            sampler: SamplerKind::Independent,
+            samplers: vec![SamplerKind::Independent, SamplerKind::Sobol],
         };
         let mut calls = 0;
         let rows = run(&scene, &s, &AtomicBool::new(false), &mut |d, t| {
             calls += 1;
-            assert_eq!((d, t), (calls, 12));
+            assert_eq!((d, t), (calls, 24));
         })
         .expect("runs");
-        assert_eq!(calls, 12);
-        assert_eq!(rows.len(), 4);
+        assert_eq!(calls, 24);
+        assert_eq!(rows.len(), 8);
         for r in &rows {
             assert!(r.identical, "{r:?}");
             assert!(r.samples_per_s.iter().all(|&x| x > 0.0 && x.is_finite()));
@@ -247,6 +282,10 @@ mod tests {
                 (Backend::Packet, Some([a, b, c])) => assert!(0.0 < a && a <= b && b <= c),
                 other => panic!("unexpected {other:?}"),
             }
+            assert_eq!(
+                r.sampler_quartiles.is_some(),
+                r.sampler == SamplerKind::Sobol
+            );
         }
     }
 
@@ -266,7 +305,7 @@ mod tests {
             threads: vec![1],
             backends: vec![],
             rounds: 1,
-            sampler: SamplerKind::Independent,
+            samplers: vec![SamplerKind::Independent],
         };
         assert!(run(&scene, &s, &AtomicBool::new(false), &mut |_, _| {}).is_err());
     }
