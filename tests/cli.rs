@@ -341,6 +341,51 @@ fn render_through_the_bvh_or_the_flat_list_gives_the_same_image() {
     assert!(images.windows(2).all(|w| w[0] == w[1]), "the images differ");
 }
 
+/// The sampler and filter come from the scene's `[render]`, flags override them, and the
+/// summary names what was used.
+#[test]
+fn render_takes_its_sampler_and_filter_from_the_scene_or_the_flags() {
+    let d = scratch("sampler");
+    let scene = d.join("s.toml");
+    std::fs::write(
+        &scene,
+        GOOD.replace("spp = 2", "spp = 2\nsampler = \"sobol\"\nfilter = \"tent\""),
+    )
+    .unwrap();
+    let (stats, png) = (d.join("s.json"), d.join("s.png"));
+    for (flags, want) in [
+        (vec![], ("sobol", "tent", 1.0)),
+        (vec!["--sampler", "stratified"], ("stratified", "tent", 1.0)),
+        (vec!["--filter-radius", "2.5"], ("sobol", "tent", 2.5)),
+        (vec!["--filter", "gaussian"], ("sobol", "gaussian", 1.5)),
+    ] {
+        let mut args = vec![
+            "render",
+            scene.to_str().unwrap(),
+            "--quiet",
+            "-o",
+            png.to_str().unwrap(),
+            "--stats-json",
+            stats.to_str().unwrap(),
+        ];
+        args.extend(flags.iter().copied());
+        let out = neumann(&args);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let v: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
+        let got = (
+            v["sampler"].as_str().unwrap(),
+            v["filter"].as_str().unwrap(),
+            v["filter_radius"].as_f64().unwrap(),
+        );
+        assert_eq!(got, want, "{flags:?}");
+    }
+}
+
 fn scratch(name: &str) -> Scratch {
     let d = std::env::temp_dir().join(format!("neumann-cli-{name}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
@@ -517,6 +562,40 @@ fn bad_scenes_exit_2_naming_the_file_line_and_field_and_write_nothing() {
             GOOD.replace("width = 8", "width = 100000"),
             vec![":2:9:", "render.width must be in 1..=16384"],
         ),
+        (
+            "unknown sampler",
+            GOOD.replace("spp = 2", "spp = 2\nsampler = \"halton\""),
+            vec![
+                ":5:11:",
+                "render.sampler must be one of independent, stratified, sobol, got \"halton\"",
+            ],
+        ),
+        (
+            "unknown filter",
+            GOOD.replace("spp = 2", "spp = 2\nfilter = \"mitchell\""),
+            vec![":5:10:", "render.filter must be one of box, tent, gaussian"],
+        ),
+        (
+            "zero filter radius",
+            GOOD.replace("spp = 2", "spp = 2\nfilter = \"tent\"\nfilter_radius = 0.0"),
+            vec![":6:17:", "render.filter_radius must be > 0"],
+        ),
+        (
+            "nan filter radius",
+            GOOD.replace("spp = 2", "spp = 2\nfilter_radius = nan"),
+            vec![":5:17:", "render.filter_radius must be > 0"],
+        ),
+        (
+            "unknown fresnel",
+            GOOD.replace(
+                "type = \"diffuse\"\nalbedo = [0.8, 0.8, 0.8]",
+                "type = \"glass\"\nior = 1.5\nfresnel = \"shlick\"",
+            ),
+            vec![
+                ":11:",
+                "materials.white.fresnel must be \"exact\" or \"schlick\"",
+            ],
+        ),
     ];
     for (what, src, needles) in cases {
         let scene = d.join("bad.toml");
@@ -588,6 +667,39 @@ fn bad_arguments_and_unwritable_outputs_exit_2_and_write_nothing() {
         (
             vec!["render", s, "-o", p, "--stats-json", p],
             "named for two outputs",
+        ),
+        (
+            vec!["render", s, "-o", p, "--sampler", "halton"],
+            "invalid value 'halton'",
+        ),
+        (
+            vec!["render", s, "-o", p, "--filter", "mitchell"],
+            "invalid value 'mitchell'",
+        ),
+        (
+            vec!["render", s, "-o", p, "--filter-radius", "-1"],
+            "--filter-radius must be a positive number",
+        ),
+        (
+            vec!["render", s, "-o", p, "--filter-radius", "inf"],
+            "--filter-radius must be a positive number",
+        ),
+        (
+            vec![
+                "render",
+                s,
+                "-o",
+                p,
+                "--sampler",
+                "stratified",
+                "--time",
+                "1",
+            ],
+            "the stratified sampler needs a sample count",
+        ),
+        (
+            vec!["curve", s, "--samplers", "sobol,halton"],
+            "invalid value 'halton'",
         ),
         (
             vec![
@@ -683,6 +795,8 @@ fn curve_writes_csv_and_charts_that_agree_and_caches_its_reference() {
         "pt,bdpt",
         "--backends",
         "packet,scalar",
+        "--samplers",
+        "independent,stratified",
         "--out",
         out.to_str().unwrap(),
         "--threads",
@@ -701,22 +815,31 @@ fn curve_writes_csv_and_charts_that_agree_and_caches_its_reference() {
     let mut lines = csv.lines();
     assert_eq!(
         lines.next(),
-        Some("method,backend,seconds,spp,rays,rmse,relmse")
+        Some("method,sampler,backend,seconds,spp,rays,rmse,relmse")
     );
     let rows: Vec<Vec<String>> = lines
         .map(|l| l.split(',').map(String::from).collect())
         .collect();
-    for series in ["pt,packet", "pt,scalar", "bdpt,packet", "bdpt,scalar"] {
-        let n = rows
-            .iter()
-            .filter(|r| format!("{},{}", r[0], r[1]) == series)
-            .count();
-        assert!(n >= 2, "{series}: {n} checkpoints");
+    for method in ["pt", "bdpt"] {
+        for sampler in ["independent", "stratified"] {
+            for backend in ["packet", "scalar"] {
+                let series = format!("{method},{sampler},{backend}");
+                let n = rows.iter().filter(|r| r[..3].join(",") == series).count();
+                assert!(n >= 2, "{series}: {n} checkpoints");
+            }
+        }
     }
     for r in &rows {
-        let (secs, relmse): (f64, f64) = (r[2].parse().unwrap(), r[6].parse().unwrap());
+        let (secs, relmse): (f64, f64) = (r[3].parse().unwrap(), r[7].parse().unwrap());
         assert!(secs > 0.0 && relmse > 0.0 && relmse.is_finite(), "{r:?}");
     }
+    // A stratified series renders 1, 2, 4, … spp afresh.
+    let spp: Vec<u32> = rows
+        .iter()
+        .filter(|r| r[..3].join(",") == "pt,stratified,packet")
+        .map(|r| r[4].parse().unwrap())
+        .collect();
+    assert!(spp.iter().enumerate().all(|(i, &n)| n == 1 << i), "{spp:?}");
     // The SVG marks every CSV row with one point.
     let svg = std::fs::read_to_string(out.join("curve.svg")).unwrap();
     assert_eq!(
@@ -724,7 +847,7 @@ fn curve_writes_csv_and_charts_that_agree_and_caches_its_reference() {
         rows.len(),
         "SVG points vs CSV rows"
     );
-    assert!(svg.contains("relative MSE") && svg.contains("BDPT (packet)"));
+    assert!(svg.contains("relative MSE") && svg.contains("BDPT stratified (packet)"));
     assert!(neumann::image_io::read_linear(&out.join("curve.png")).is_ok());
     // Second run: the reference comes from the cache.
     let second = neumann(&args);
