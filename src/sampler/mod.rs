@@ -82,7 +82,7 @@ impl SamplerKind {
 }
 
 /// A render's sampler: its kind, the seed, and the samples per pixel it stratifies over.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Sampler {
     pub kind: SamplerKind,
     pub seed: u64,
@@ -299,18 +299,21 @@ impl<L: Lanes> Draws<L> {
                 let seed = sobol::seed::<L>(self.key, dim);
                 sobol::sample::<L>(self.index, seed, dims).map(sobol::unit::<L>)
             }
-            _ => std::array::from_fn(|c| {
-                F::<L>::from_fn(|l| {
+            _ => {
+                let v: [[f32; 2]; 8] = std::array::from_fn(|l| {
+                    if l >= L::N || !within.is_set(l) {
+                        return [0.0; 2];
+                    }
                     let at = Point {
                         key: self.key.lane(l) as u32,
                         index: self.index.lane(l) as u32,
                         dim: dim.lane(l) as u32,
-                        component: c as u32,
                         pair,
                     };
-                    stratified::value(&at, self.strata)
-                })
-            }),
+                    stratified::value(&at, self.strata, dims == Dims::Both)
+                });
+                [0, 1].map(|c| F::<L>::from_fn(|l| v[l][c]))
+            }
         };
         [
             F::<L>::select(within, v[0], u[0]),
@@ -338,14 +341,13 @@ impl<L: Lanes> Draws<L> {
     }
 }
 
-/// One number of a sampler: component `component` of dimension `dim` (a pair's first
-/// dimension, for a pair) of sample `index`, in the pixel of scrambling key `key`.
+/// Where a stratified number lies: dimension `dim` (a pair's first dimension, for a pair)
+/// of sample `index`, in the pixel of scrambling key `key`.
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct Point {
     pub key: u32,
     pub index: u32,
     pub dim: u32,
-    pub component: u32,
     pub pair: bool,
 }
 
@@ -357,7 +359,7 @@ pub(crate) fn pixel_key(seed: u64, pixel: u64) -> u32 {
 /// A 64-bit hash of `(key, dim, more)`.
 #[inline]
 pub(crate) fn hash(key: u32, dim: u32, more: u64) -> u64 {
-    mix(mix(((key as u64) << 32) | dim as u64) ^ more)
+    mix((((key as u64) << 32) | dim as u64) ^ more.wrapping_mul(0x9e37_79b9_7f4a_7c15))
 }
 
 /// The largest number below 1 in f32.
