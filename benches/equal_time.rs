@@ -62,6 +62,7 @@ fn job(method: Method, budget: Budget, seed: u64, scene: &Scene) -> Job {
         strategies: None,
         sampler: SamplerKind::Independent,
         filter: Filter::default(),
+        range: None,
     }
 }
 

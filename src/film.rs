@@ -27,12 +27,12 @@ impl StrategyFilms {
 pub struct Film {
     pub width: u32,
     pub height: u32,
-    sum: Vec<DVec3>,
-    sum2: Vec<DVec3>,
-    count: Vec<u32>,
+    pub(crate) sum: Vec<DVec3>,
+    pub(crate) sum2: Vec<DVec3>,
+    pub(crate) count: Vec<u32>,
     /// Samples discarded because they were NaN or infinite.
     pub invalid: u64,
-    splat: Vec<DVec3>,
+    pub(crate) splat: Vec<DVec3>,
     /// Light subpaths traced (for a bidirectional method: one per pixel sample).
     pub light_paths: u64,
     pub strategies: Option<StrategyFilms>,

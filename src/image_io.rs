@@ -135,8 +135,14 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
 }
 
 /// Reads an image as linear RGB f32: EXR as stored, PNG (and other 8/16-bit formats)
-/// decoded from sRGB.
+/// decoded from sRGB, a partial film (`render --partial`, `merge --partial`) as its mean.
 pub fn read_linear(path: &Path) -> Result<(u32, u32, Vec<f32>)> {
+    if let Ok(head) = read_prefix(path, crate::partial::MAGIC.len())
+        && crate::partial::Partial::is_partial(&head)
+    {
+        let p = crate::partial::Partial::read(path)?;
+        return Ok((p.film.width, p.film.height, p.film.rgb()));
+    }
     let img =
         image::open(path).with_context(|| format!("{}: cannot read image", path.display()))?;
     let (w, h) = (img.width(), img.height());
@@ -148,6 +154,16 @@ pub fn read_linear(path: &Path) -> Result<(u32, u32, Vec<f32>)> {
         rgb.into_iter().map(srgb_decode).collect()
     };
     Ok((w, h, rgb))
+}
+
+/// The first `n` bytes of a file (fewer if it is shorter).
+fn read_prefix(path: &Path, n: usize) -> std::io::Result<Vec<u8>> {
+    use std::io::Read;
+    let mut head = Vec::with_capacity(n);
+    std::fs::File::open(path)?
+        .take(n as u64)
+        .read_to_end(&mut head)?;
+    Ok(head)
 }
 
 #[cfg(test)]

@@ -19,6 +19,7 @@ pub mod material;
 pub mod metrics;
 pub mod num;
 pub mod offset;
+pub mod partial;
 pub mod render;
 pub mod rng;
 pub mod sampler;

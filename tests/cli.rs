@@ -386,6 +386,168 @@ fn render_takes_its_sampler_and_filter_from_the_scene_or_the_flags() {
     }
 }
 
+/// Shards rendered by the CLI merge into the single render's image; `merge` refuses
+/// overlaps, gaps and damaged files with exit 2, naming them, and writes nothing then.
+#[test]
+fn shards_render_and_merge_from_the_command_line() {
+    let d = scratch("shards");
+    let scene = d.join("s.toml");
+    std::fs::write(&scene, GOOD).unwrap();
+    let s = scene.to_str().unwrap();
+    let part = |i: u32| d.join(format!("p{i}.nfilm"));
+    for i in 0..3 {
+        let shard = format!("{i}/3");
+        let out = neumann(&[
+            "render",
+            s,
+            "--spp",
+            "6",
+            "--method",
+            "bdpt",
+            "--shard",
+            &shard,
+            "--partial",
+            part(i).to_str().unwrap(),
+            "--quiet",
+        ]);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+    let whole = d.join("whole.exr");
+    let out = neumann(&[
+        "render",
+        s,
+        "--spp",
+        "6",
+        "--method",
+        "bdpt",
+        "--hdr",
+        whole.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert!(out.status.success());
+    let merged = d.join("merged.exr");
+    let staged = d.join("staged.nfilm");
+    let p = |i| part(i).to_str().unwrap().to_owned();
+    let out = neumann(&[
+        "merge",
+        &p(2),
+        &p(0),
+        &p(1),
+        "--hdr",
+        merged.to_str().unwrap(),
+        "--partial",
+        staged.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let diff = neumann(&[
+        "diff",
+        merged.to_str().unwrap(),
+        whole.to_str().unwrap(),
+        "--json",
+    ]);
+    let v: serde_json::Value = serde_json::from_slice(&diff.stdout).unwrap();
+    assert_eq!(v["max_abs"].as_f64(), Some(0.0), "{v}");
+    // A merged partial film is a reference for diff too.
+    let diff = neumann(&[
+        "diff",
+        staged.to_str().unwrap(),
+        whole.to_str().unwrap(),
+        "--json",
+    ]);
+    let v: serde_json::Value = serde_json::from_slice(&diff.stdout).unwrap();
+    assert_eq!(v["max_abs"].as_f64(), Some(0.0), "{v}");
+    // Refusals.
+    let damaged = d.join("damaged.nfilm");
+    let mut bytes = std::fs::read(part(1)).unwrap();
+    let k = bytes.len() - 20;
+    bytes[k] ^= 4;
+    std::fs::write(&damaged, &bytes).unwrap();
+    let png = d.join("m.png");
+    let pn = png.to_str().unwrap();
+    let dm = damaged.to_str().unwrap().to_owned();
+    let st = staged.to_str().unwrap().to_owned();
+    for (args, needles) in [
+        (
+            vec![p(0), p(2)],
+            vec![
+                "unrendered".to_owned(),
+                "2..4".into(),
+                "--allow-gaps".into(),
+            ],
+        ),
+        (
+            vec![p(0), p(1)],
+            vec!["lack samples 4..6".to_owned(), "--allow-gaps".into()],
+        ),
+        (
+            vec![st.clone(), p(1)],
+            vec!["overlaps".to_owned(), p(1), st.clone()],
+        ),
+        (
+            vec![p(0), dm.clone(), p(2)],
+            vec!["checksum".to_owned(), dm.clone()],
+        ),
+        (
+            vec![s.to_owned()],
+            vec!["not a neumann partial film".to_owned(), s.to_owned()],
+        ),
+    ] {
+        let mut a = vec!["merge".to_owned()];
+        a.extend(args.iter().cloned());
+        a.extend(["-o".to_owned(), pn.to_owned()]);
+        let a: Vec<&str> = a.iter().map(|x| x.as_str()).collect();
+        let out = neumann(&a);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+        for n in needles {
+            assert!(
+                err.contains(n.as_str()),
+                "{args:?}: expected {n:?} in {err}"
+            );
+        }
+        assert!(!png.exists(), "{args:?}: wrote an image");
+    }
+    // With gaps allowed, the missing samples are reported and the image written.
+    let out = neumann(&["merge", &p(0), &p(2), "-o", pn, "--allow-gaps"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        out.status.success() && err.contains("lack samples 2..4"),
+        "{err}"
+    );
+    assert!(png.exists());
+    // Bad shard flags.
+    for (args, needle) in [
+        (vec!["--spp", "6", "--shard", "3/3"], "numbered 0 to N-1"),
+        (vec!["--spp", "6", "--samples", "4..2"], "non-empty range"),
+        (
+            vec!["--spp", "6", "--shard", "auto"],
+            "found neither a Slurm job array",
+        ),
+        (
+            vec!["--time", "1", "--partial", "x.nfilm"],
+            "--partial needs --spp",
+        ),
+    ] {
+        let mut a = vec!["render", s, "-o", pn];
+        a.extend(args.iter().copied());
+        let out = neumann(&a);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+        assert!(
+            err.contains(needle),
+            "{args:?}: expected {needle:?} in {err}"
+        );
+    }
+}
+
 fn scratch(name: &str) -> Scratch {
     let d = std::env::temp_dir().join(format!("neumann-cli-{name}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);

@@ -89,7 +89,7 @@ fn agreement(path: &Path, with: Opts, failures: &mut Vec<String>) {
     // Light tracing is compared over the pixels it can render, and without the
     // background's light, which its subpaths (starting on lights) cannot carry.
     let dark = without_background(path, w, h);
-    let (all, visible) = (all_pixels(&scene), lt_visible(&scene));
+    let (all, visible) = (all_pixels(&scene), lt_visible(&scene, with.filter.radius));
     let (pt, bd) = match &dark {
         None => (
             stats(&scene, &[&all, &visible], Method::Pt, 100, 64),

@@ -242,7 +242,7 @@ fn regions(case: &Case, scene: &Scene) -> [Vec<bool>; 3] {
     } else {
         all_pixels(scene)
     };
-    [all_pixels(scene), lt_visible(scene), pt]
+    [all_pixels(scene), lt_visible(scene, 0.5), pt]
 }
 
 /// Which of [`regions`] a method is compared over.

@@ -8,7 +8,9 @@ mod curve;
 mod diff;
 mod info;
 mod interrupt;
+mod merge;
 mod render;
+mod shard;
 mod speedup;
 mod values;
 
@@ -50,6 +52,9 @@ enum Command {
     /// Time one scene on several backends in alternating rounds: speed-up with quartiles.
     #[command(long_about = speedup::ABOUT)]
     Speedup(speedup::SpeedupArgs),
+    /// Add partial films (shards of one render) and write the images.
+    #[command(long_about = merge::ABOUT)]
+    Merge(merge::MergeArgs),
 }
 
 /// Process exit status for a run that completed but found a failed check.
@@ -67,6 +72,7 @@ pub fn run(cli: Cli) -> Result<i32> {
         Command::Diff(args) => diff::run(args),
         Command::Curve(args) => curve::run(args),
         Command::Speedup(args) => speedup::run(args),
+        Command::Merge(args) => merge::run(args),
     }
 }
 

@@ -19,6 +19,7 @@ use crate::integrator::mis::MisMode;
 use crate::integrator::pt::PtConfig;
 use crate::integrator::{Method, RayCounts, strategy_of};
 use crate::material::Sampling;
+use crate::partial::{self, Partial};
 use crate::render::{self, Budget, Job, Output};
 use crate::sampler::{FilterKind, SamplerKind};
 use crate::scene::{Scene, limits};
@@ -112,6 +113,22 @@ pub(super) struct RenderArgs {
     /// Write the summary as one JSON object to this file.
     #[arg(long)]
     stats_json: Option<PathBuf>,
+    /// Render only sample indices A..B-1 of every pixel, of the --spp the render has (which
+    /// the stratified sampler stratifies over).
+    #[arg(long, conflicts_with_all = ["time", "shard"])]
+    samples: Option<String>,
+    /// Render shard I of N (I from 0): a contiguous 1/N of the sample indices. `auto` takes
+    /// I and N from a Slurm job array (SLURM_ARRAY_TASK_ID, SLURM_ARRAY_TASK_COUNT) or a
+    /// Kubernetes indexed job (JOB_COMPLETION_INDEX, with --shards N).
+    #[arg(long, conflicts_with = "time")]
+    shard: Option<String>,
+    /// Number of shards of `--shard auto` under a Kubernetes indexed job.
+    #[arg(long)]
+    shards: Option<u32>,
+    /// Write the partial film (the f64 sums, the settings and the sample range) to this
+    /// file, for `neumann merge`. Without -o or --hdr, no image is written.
+    #[arg(long)]
+    partial: Option<PathBuf>,
     /// No progress bar and no summary.
     #[arg(short, long)]
     quiet: bool,
@@ -126,6 +143,17 @@ pub(super) fn run(a: RenderArgs) -> Result<i32> {
     let out = render(&scene, &settings.job, a.quiet)?;
     interrupt::writing_outputs();
     outputs.write(&out.film, settings.exposure)?;
+    if let Some(p) = &a.partial {
+        if out.interrupted {
+            eprintln!("interrupted: no partial film written (its range would be incomplete)");
+        } else {
+            let partial = Partial {
+                header: partial_header(&a, &settings, &out.film)?,
+                film: out.film.clone(),
+            };
+            image_io::write_atomic(p, &partial.encode())?;
+        }
+    }
     let summary = Summary::of(&a, &settings, &out, scene.geometry());
     if let Some(p) = &a.stats_json {
         let mut s = serde_json::to_string(&summary)?;
@@ -187,6 +215,16 @@ impl Settings {
             strategies: a.strategies.as_ref().map(|_| STRATEGY_MAX_LEN),
             sampler: a.sampler.unwrap_or(file.sampler),
             filter: super::filter_of(a.filter, a.filter_radius, file.filter)?,
+            range: match budget {
+                Budget::Spp(spp) => super::shard::range(
+                    a.samples.as_deref(),
+                    a.shard.as_deref(),
+                    a.shards,
+                    spp,
+                    &|k| std::env::var(k).ok(),
+                )?,
+                Budget::Seconds(_) => None,
+            },
         };
         Ok(Settings {
             width,
@@ -195,6 +233,13 @@ impl Settings {
             job,
         })
     }
+}
+
+/// The header of the render's partial film.
+fn partial_header(a: &RenderArgs, s: &Settings, film: &Film) -> Result<partial::Header> {
+    let src =
+        std::fs::read(&a.scene).with_context(|| format!("{}: cannot read", a.scene.display()))?;
+    partial::Header::of(&src, &s.job, film)
 }
 
 /// Where the render's images go, checked before it starts.
@@ -208,7 +253,7 @@ impl Outputs {
     /// The named (or default) outputs, each writable, of the right type and named once.
     fn check(a: &RenderArgs) -> Result<Outputs> {
         let mut png = a.output.clone();
-        if png.is_none() && a.hdr.is_none() {
+        if png.is_none() && a.hdr.is_none() && a.partial.is_none() {
             let stem = a.scene.file_stem().unwrap_or_default().to_string_lossy();
             png = Some(PathBuf::from(format!("{stem}.png")));
         }
@@ -220,11 +265,23 @@ impl Outputs {
         for (p, hdr) in &images {
             check_image_path(p, *hdr)?;
         }
-        if let Some(p) = &a.stats_json {
+        for p in a.stats_json.iter().chain(&a.partial) {
+            if p.is_dir() {
+                bail!("{}: is a directory", p.display());
+            }
             image_io::check_writable(p)?;
+        }
+        if a.partial.is_some() && a.time.is_some() {
+            bail!(
+                "--partial needs --spp (a partial film is a range of sample indices), not --time"
+            );
+        }
+        if a.partial.is_some() && a.strategies.is_some() {
+            bail!("--partial does not carry the per-strategy images of --strategies");
         }
         let mut named: Vec<&Path> = images.iter().map(|(p, _)| p.as_path()).collect();
         named.extend(a.stats_json.as_deref());
+        named.extend(a.partial.as_deref());
         for (i, p) in named.iter().enumerate() {
             let same = |q: &Path| std::path::absolute(p).ok() == std::path::absolute(q).ok();
             if named[..i].iter().any(|q| same(q)) {

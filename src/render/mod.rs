@@ -54,6 +54,8 @@ pub struct Job {
     /// Where the samples' numbers come from, and how they spread over their pixels.
     pub sampler: SamplerKind,
     pub filter: Filter,
+    /// Only these sample indices of every pixel (a shard of a [`Budget::Spp`] render).
+    pub range: Option<std::ops::Range<u32>>,
 }
 
 impl Job {
@@ -70,6 +72,26 @@ impl Job {
             strategies: None,
             sampler: SamplerKind::Independent,
             filter: Filter::default(),
+            range: None,
+        }
+    }
+
+    /// The sample indices the job renders: its range, or all of a sample budget's.
+    pub fn samples(&self) -> anyhow::Result<std::ops::Range<u32>> {
+        match (&self.range, self.budget) {
+            (None, Budget::Spp(n)) => Ok(0..n),
+            (None, Budget::Seconds(_)) => Ok(0..crate::scene::limits::MAX_SPP),
+            (Some(r), Budget::Spp(n)) if r.start < r.end && r.end <= n => Ok(r.clone()),
+            (Some(r), Budget::Spp(n)) => {
+                anyhow::bail!(
+                    "the sample range {}..{} is not within 0..{n}",
+                    r.start,
+                    r.end
+                )
+            }
+            (Some(_), Budget::Seconds(_)) => {
+                anyhow::bail!("a sample range needs a sample count, not a time budget")
+            }
         }
     }
 
@@ -182,6 +204,12 @@ pub fn render_observed(
         .build()?;
     let tracer = job.backend.tracer(scene.geometry());
     let pixels = w as u64 * h as u64;
+    // Samples `first ..` of every pixel, as many as the budget says.
+    let first = job.samples()?.start;
+    let budget = match job.budget {
+        Budget::Spp(_) => Budget::Spp(job.samples()?.len() as u32),
+        b => b,
+    };
     let pass = Pass {
         scene,
         job,
@@ -191,7 +219,7 @@ pub fn render_observed(
         tiles: tiles(w, h),
         stop,
         progress,
-        total: match job.budget {
+        total: match budget {
             Budget::Spp(n) => n as u64 * pixels,
             Budget::Seconds(_) => 0,
         },
@@ -211,11 +239,12 @@ pub fn render_observed(
     // Result buffers, one per tile in flight, reused from tile to tile and pass to pass.
     let mut spare: Vec<TileSamples> = Vec::new();
     loop {
-        let n = pass_size(job.budget, spp, render_time(paused));
+        let n = pass_size(budget, spp, render_time(paused));
         if n == 0 {
             break;
         }
-        let merged = pool.install(|| pass.run(spp, n, &mut film, std::mem::take(&mut spare)));
+        let buffers = std::mem::take(&mut spare);
+        let merged = pool.install(|| pass.run(first + spp, n, &mut film, buffers));
         merged.settle(&mut film);
         rays.add(&merged.rays);
         spare = merged.spare;
@@ -232,7 +261,7 @@ pub fn render_observed(
             rays,
         });
         paused += t_obs.elapsed().as_secs_f64();
-        let complete = matches!(job.budget, Budget::Spp(target) if spp >= target);
+        let complete = matches!(budget, Budget::Spp(target) if spp >= target);
         if stop.load(Ordering::Relaxed) && !complete {
             interrupted = true;
             break;

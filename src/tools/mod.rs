@@ -1,7 +1,9 @@
-//! The measuring tools behind `neumann bench`, `speedup` and `curve`, and the charts they
-//! draw. Only [`bench`]'s scenes and rays are public: the criterion benchmarks use them.
+//! The tools behind `neumann bench`, `speedup`, `curve` and `merge`, and the charts they
+//! draw. [`bench`]'s scenes and rays are public (the criterion benchmarks use them), and
+//! [`merge`] (the shard tests use it).
 
 pub mod bench;
 pub(crate) mod curve;
+pub mod merge;
 pub(crate) mod plot;
 pub(crate) mod speedup;

@@ -132,6 +132,7 @@ pub fn run(
                     strategies: None,
                     sampler: row.sampler,
                     filter: Filter::default(),
+                    range: None,
                 };
                 let out = render::render(scene, &job, stop, &|_, _| {})?;
                 if out.interrupted {

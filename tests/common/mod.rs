@@ -83,6 +83,7 @@ pub fn render(scene: &Scene, o: Opts) -> Film {
         strategies: None,
         sampler: o.sampler,
         filter: o.filter,
+        range: None,
     };
     let stop = AtomicBool::new(false);
     render::render(scene, &job, &stop, &|_, _| {}).unwrap().film
@@ -157,16 +158,19 @@ pub fn chi2(observed: &[u64], prob: &[f64], n: u64) -> (f64, f64) {
 /// first (a pinhole cannot be connected to through a delta vertex), a glossy lobe narrower
 /// than 10° (reachable in principle, but every light subpath would have to leave it toward
 /// the pinhole: at these sample counts its estimate is dominated by rare spikes), or leaves
-/// the scene (light subpaths never start at the background). Found by tracing a 4×4 grid of
-/// primary rays per pixel.
-pub fn lt_blind(scene: &Scene) -> Vec<bool> {
+/// the scene (light subpaths never start at the background). Found by tracing a grid of
+/// primary rays, four per pixel width, over the pixel filter's footprint (`radius` pixels
+/// around the pixel's centre: ½ is the pixel itself).
+pub fn lt_blind(scene: &Scene, radius: f32) -> Vec<bool> {
     let (w, h) = (scene.camera().width, scene.camera().height);
     let mut blind = vec![false; (w * h) as usize];
+    let n = (8.0 * radius).ceil() as u32;
     for y in 0..h {
         for x in 0..w {
-            for k in 0..16 {
-                let (fx, fy) = ((k % 4) as f32 + 0.5, (k / 4) as f32 + 0.5);
-                let (o, d) = scene.camera().ray(x as f32 + fx / 4.0, y as f32 + fy / 4.0);
+            for k in 0..n * n {
+                let at = |i: u32| 0.5 - radius + 2.0 * radius * (i as f32 + 0.5) / n as f32;
+                let (fx, fy) = (at(k % n), at(k / n));
+                let (o, d) = scene.camera().ray(x as f32 + fx, y as f32 + fy);
                 let hit = scene.geometry().intersect(&neumann::kernels::Ray::new(
                     o,
                     d,
@@ -281,8 +285,8 @@ pub fn all_pixels(scene: &Scene) -> Vec<bool> {
 }
 
 /// The pixels light tracing can render ([`lt_blind`]'s complement), as a region.
-pub fn lt_visible(scene: &Scene) -> Vec<bool> {
-    lt_blind(scene).into_iter().map(|b| !b).collect()
+pub fn lt_visible(scene: &Scene, radius: f32) -> Vec<bool> {
+    lt_blind(scene, radius).into_iter().map(|b| !b).collect()
 }
 
 /// How far apart two estimates are, in standard errors of their difference.
