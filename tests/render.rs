@@ -3,9 +3,8 @@
 
 mod common;
 
-use common::{Opts, block_mean, load, render, scene_path, shipped_scenes};
+use common::{Opts, block_mean, load, render, scene_path, shipped_scenes, sphere_light_over_plane};
 use neumann::film::Film;
-use neumann::scene::Scene;
 use neumann::tracer::Backend;
 
 /// Relative RMSE of `a` against `b`: sqrt(mean((a - b)² / (b² + 1e-2))) over all channels.
@@ -127,32 +126,7 @@ fn furnace_matches_its_analytic_value() {
 #[test]
 fn irradiance_under_a_sphere_light_matches_the_formula() {
     let (rho, le, r, d) = (0.8f64, 5.0f64, 0.5f64, 2.0f64);
-    let src = format!(
-        r#"
-[camera]
-eye = [0.0, 1.5, 4.0]
-look_at = [0.0, 0.0, 0.0]
-fov = 0.01
-[materials.floor]
-type = "diffuse"
-albedo = [{rho}, {rho}, {rho}]
-[materials.black]
-type = "diffuse"
-albedo = [0.0, 0.0, 0.0]
-[[plane]]
-point = [0.0, 0.0, 0.0]
-normal = [0.0, 1.0, 0.0]
-material = "floor"
-[[sphere]]
-centre = [0.0, {d}, 0.0]
-radius = {r}
-material = "black"
-emission = [{le}, {le}, {le}]
-"#
-    );
-    let scene = Scene::parse(&src, "irradiance.toml")
-        .unwrap()
-        .with_size(8, 8);
+    let scene = sphere_light_over_plane(rho, le, r, d);
     let expect = rho * le * r * r / (d * d);
     for nee in [true, false] {
         let f = render(

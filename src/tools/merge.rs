@@ -19,14 +19,17 @@ pub struct Merged {
     pub missing: Vec<Range<u32>>,
 }
 
-/// The order to add the films of `headers` in, after checking them against the first; the
-/// gaps between their ranges; and the samples of the render before and after them.
-/// `Err` names the files that do not fit: gaps between ranges unless `allow_gaps`.
-#[allow(clippy::type_complexity)]
-fn plan(
-    headers: &[(String, Header)],
-    allow_gaps: bool,
-) -> Result<(Vec<usize>, Vec<Range<u32>>, Vec<Range<u32>>)> {
+/// How films merge: the order to add them in, the gaps between their ranges, and the
+/// samples of the render before and after them.
+struct Plan {
+    order: Vec<usize>,
+    gaps: Vec<Range<u32>>,
+    outside: Vec<Range<u32>>,
+}
+
+/// The plan for the films of `headers`, after checking them against the first; `Err`
+/// names the files that do not fit: gaps between ranges unless `allow_gaps`.
+fn plan(headers: &[(String, Header)], allow_gaps: bool) -> Result<Plan> {
     let Some((first_name, first)) = headers.first() else {
         bail!("nothing to merge: give at least one partial film");
     };
@@ -81,7 +84,11 @@ fn plan(
         .into_iter()
         .filter(|r| !r.is_empty())
         .collect();
-    Ok((order, gaps, outside))
+    Ok(Plan {
+        order,
+        gaps,
+        outside,
+    })
 }
 
 /// The fields in which two settings differ, as `field a vs b`.
@@ -125,7 +132,11 @@ pub fn merge(files: &[PathBuf], allow_gaps: bool) -> Result<Merged> {
         let bytes = read_head(f)?;
         headers.push((name.clone(), Partial::header_of(&bytes, &name)?));
     }
-    let (order, gaps, outside) = plan(&headers, allow_gaps)?;
+    let Plan {
+        order,
+        gaps,
+        outside,
+    } = plan(&headers, allow_gaps)?;
     let first = &headers[order[0]].1;
     let mut film = Film::new(first.settings.width, first.settings.height);
     // One buffer for every file: a fresh one each would fault in (and zero) its pages anew.

@@ -32,6 +32,38 @@ pub fn shipped_scenes() -> Vec<PathBuf> {
     v
 }
 
+/// A diffuse plane of albedo `rho` under a sphere light of radius `r` and radiance `le`
+/// whose centre is `d` above it, seen (8×8 pixels) through so narrow a field of view that
+/// the irradiance is constant over the image to 1e-7: π L r²/d².
+pub fn sphere_light_over_plane(rho: f64, le: f64, r: f64, d: f64) -> Scene {
+    let src = format!(
+        r#"
+[camera]
+eye = [0.0, 1.5, 4.0]
+look_at = [0.0, 0.0, 0.0]
+fov = 0.01
+[materials.floor]
+type = "diffuse"
+albedo = [{rho}, {rho}, {rho}]
+[materials.black]
+type = "diffuse"
+albedo = [0.0, 0.0, 0.0]
+[[plane]]
+point = [0.0, 0.0, 0.0]
+normal = [0.0, 1.0, 0.0]
+material = "floor"
+[[sphere]]
+centre = [0.0, {d}, 0.0]
+radius = {r}
+material = "black"
+emission = [{le}, {le}, {le}]
+"#
+    );
+    Scene::parse(&src, "irradiance.toml")
+        .unwrap()
+        .with_size(8, 8)
+}
+
 pub fn load(path: &Path, w: u32, h: u32) -> Scene {
     Scene::load(path).unwrap().with_size(w, h)
 }
