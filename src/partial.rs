@@ -189,21 +189,27 @@ impl Partial {
     /// `what` names the file in errors.
     pub fn check(bytes: &[u8], what: &str) -> Result<Header> {
         let header = Self::header_of(bytes, what)?;
-        let want = Self::size(bytes, &header)
-            .with_context(|| format!("{what}: the header's image size overflows"))?;
-        if bytes.len() != want {
-            bail!(
-                "{what}: {} bytes where a {}×{} partial film has {want}: truncated or padded",
-                bytes.len(),
-                header.settings.width,
-                header.settings.height
-            );
-        }
+        let want = Self::check_len(bytes, &header, bytes.len() as u64, what)?;
         let stored = u64::from_le_bytes(bytes[want - 8..].try_into().expect("eight bytes"));
         if checksum(&bytes[..want - 8]) != stored {
             bail!("{what}: checksum mismatch: the file is corrupted");
         }
         Ok(header)
+    }
+
+    /// The file size the header (read from `head`, the file's first bytes) implies, checked
+    /// against the file's length `len`.
+    pub fn check_len(head: &[u8], header: &Header, len: u64, what: &str) -> Result<usize> {
+        let want = Self::size(head, header)
+            .with_context(|| format!("{what}: the header's image size overflows"))?;
+        if len != want as u64 {
+            bail!(
+                "{what}: {len} bytes where a {}×{} partial film has {want}: truncated or padded",
+                header.settings.width,
+                header.settings.height
+            );
+        }
+        Ok(want)
     }
 
     /// The file size the header implies.

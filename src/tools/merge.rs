@@ -129,8 +129,15 @@ pub fn merge(files: &[PathBuf], allow_gaps: bool) -> Result<Merged> {
     let mut headers = Vec::with_capacity(files.len());
     for f in files {
         let name = f.display().to_string();
-        let bytes = read_head(f)?;
-        headers.push((name.clone(), Partial::header_of(&bytes, &name)?));
+        let head = read_head(f)?;
+        let header = Partial::header_of(&head, &name)?;
+        // Sizes checked before any film is allocated: a header cannot ask for more memory
+        // than its file holds.
+        let len = std::fs::metadata(f)
+            .with_context(|| format!("{name}: cannot read"))?
+            .len();
+        Partial::check_len(&head, &header, len, &name)?;
+        headers.push((name.clone(), header));
     }
     let Plan {
         order,
