@@ -13,9 +13,12 @@ use std::sync::OnceLock;
 /// The shape of a filter.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, clap::ValueEnum)]
 pub enum FilterKind {
+    /// Uniform over a square of side 2·radius (radius ½: the pixel itself).
     #[default]
     Box,
+    /// Falls linearly to zero at the radius.
     Tent,
+    /// A normal density of standard deviation radius/3, truncated at the radius.
     Gaussian,
 }
 

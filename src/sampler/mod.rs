@@ -21,9 +21,9 @@
 //! the sample's xoshiro stream (as all numbers past the budget are drawn); `stratified`
 //! jitters each dimension (and each 2-D pair, on a grid) over the pixel's samples, its
 //! strata shuffled per pixel and dimension; `sobol` takes each 1-D number and 2-D pair
-//! from the first two dimensions of an Owen-scrambled Sobol sequence (Burley's, from the
-//! `sobol_burley` crate), scrambled and shuffled per pixel and dimension (padding, as
-//! pbrt-v4's `PaddedSobolSampler`). Each is a function of (seed, pixel, sample index,
+//! from the first two dimensions of an Owen-scrambled Sobol sequence (Burley's, built in
+//! lanes from the `sobol_burley` crate's blocks), scrambled and shuffled per pixel and
+//! dimension (padding, as pbrt-v4's `PaddedSobolSampler`). Each is a function of (seed, pixel, sample index,
 //! dimension) and, for `stratified`, of the sample count, so the image depends on nothing
 //! else: not on threads, tiles or backend.
 
