@@ -31,6 +31,19 @@ impl PixelSampling {
     }
 }
 
+/// The samples `at(l)` of the lanes of width `L`, each worked out once (a sample's pixel
+/// and index take integer divisions).
+#[inline(always)]
+pub(crate) fn samples_at<L: Lanes>(at: impl Fn(usize) -> pt::SampleAt) -> [pt::SampleAt; 8] {
+    std::array::from_fn(|l| {
+        if l < L::N {
+            at(l)
+        } else {
+            pt::SampleAt::default()
+        }
+    })
+}
+
 /// Samples `at(l)` start at the camera: their draws, and the image positions they look
 /// through (the pixel's centre, offset by the filter).
 #[inline(always)]

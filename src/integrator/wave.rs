@@ -72,9 +72,12 @@ impl Packed for Draws<W8> {
     #[inline(always)]
     fn append(&self, cur: &mut Self, next: &mut Self, a: &Appender) {
         self.rng.append(&mut cur.rng, &mut next.rng, a);
-        self.key.append(&mut cur.key, &mut next.key, a);
-        self.index.append(&mut cur.index, &mut next.index, a);
-        self.vertex.append(&mut cur.vertex, &mut next.vertex, a);
+        // The independent sampler reads only the stream.
+        if self.kind != crate::sampler::SamplerKind::Independent {
+            self.key.append(&mut cur.key, &mut next.key, a);
+            self.index.append(&mut cur.index, &mut next.index, a);
+            self.vertex.append(&mut cur.vertex, &mut next.vertex, a);
+        }
         for d in [cur, next] {
             d.kind = self.kind;
             d.strata = self.strata;

@@ -154,7 +154,7 @@ pub struct Draws<L: Lanes> {
     pub(crate) vertex: I<L>,
     /// One lane only: the Sobol numbers of vertex `cached`, made eight at a time (see
     /// [`Draws::vertex_numbers`]).
-    cache: [f32; 8],
+    cache: L::Cache,
     cached: i32,
 }
 
@@ -199,7 +199,7 @@ impl<L: Lanes> Draws<L> {
             key,
             index,
             vertex: I::<L>::splat(-1),
-            cache: [0.0; 8],
+            cache: L::Cache::default(),
             cached: i32::MIN,
         }
     }
@@ -255,12 +255,24 @@ impl<L: Lanes> Draws<L> {
     /// the sampler within the budget, from the stream past it.
     #[inline(always)]
     fn draw(&mut self, slot: Slot, dims: Dims, m: M<L>) -> [F<L>; 2] {
-        let zero = F::<L>::zero();
-        let both = dims == Dims::Both;
         if self.kind == SamplerKind::Independent {
             let a = self.rng.f32_in(m);
-            return [a, if both { self.rng.f32_in(m) } else { zero }];
+            let b = match dims {
+                Dims::Both => self.rng.f32_in(m),
+                Dims::First => F::<L>::zero(),
+            };
+            return [a, b];
         }
+        self.draw_sampled(slot, dims, m)
+    }
+
+    /// [`Draws::draw`] for the stratified and Sobol samplers: out of line, so that the
+    /// independent sampler's draws stay a few instructions wherever shading code inlines
+    /// them.
+    #[inline(never)]
+    fn draw_sampled(&mut self, slot: Slot, dims: Dims, m: M<L>) -> [F<L>; 2] {
+        let zero = F::<L>::zero();
+        let both = dims == Dims::Both;
         let (offset, pair) = slot.offset();
         let within = if slot == Slot::Camera {
             m
@@ -281,11 +293,13 @@ impl<L: Lanes> Draws<L> {
         if L::N == 1 && self.kind == SamplerKind::Sobol && slot != Slot::Camera {
             let v = self.vertex.lane(0);
             if self.cached != v {
-                self.cache = self.vertex_numbers(v);
+                let numbers = self.vertex_numbers(v);
+                self.cache.as_mut().copy_from_slice(&numbers);
                 self.cached = v;
             }
             let lane = |c: u32| VERTEX_LANES.iter().position(|&q| q == (offset, c));
-            return [lane(0), lane(1)].map(|k| F::<L>::splat(k.map_or(0.0, |k| self.cache[k])));
+            let cache = self.cache.as_ref();
+            return [lane(0), lane(1)].map(|k| F::<L>::splat(k.map_or(0.0, |k| cache[k])));
         }
         let dim = match slot {
             Slot::Camera => I::<L>::splat(0),

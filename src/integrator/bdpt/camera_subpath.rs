@@ -36,7 +36,9 @@ pub(super) fn start<L: Lanes>(
     at: impl Fn(usize) -> SampleAt,
 ) -> (CameraPath<L>, Rays<L>) {
     let cam = ctx.scene.camera();
-    let (draws, x, y) = camera_sample::<L>(ps, &at);
+    let at = crate::integrator::samples_at::<L>(at);
+    let at = |l: usize| at[l];
+    let (draws, x, y) = camera_sample::<L>(ps, at);
     let (o, d, cos) = cam.rays::<L>(x, y);
     let path = CameraPath {
         slot: I::<L>::from_fn(|l| at(l).slot as i32),

@@ -68,6 +68,8 @@ pub(super) fn start<L: Lanes>(
     at: impl Fn(usize) -> SampleAt,
 ) -> (LightStart<L>, LightPath<L>, Rays<L>) {
     let lights = ctx.scene.lights();
+    let at = crate::integrator::samples_at::<L>(at);
+    let at = |l: usize| at[l];
     let mut draws = Draws::<L>::new(&sampler.stream(LIGHT_STREAM), |l| {
         let a = at(l);
         (a.pixel, a.index)

@@ -81,7 +81,9 @@ pub(super) fn start<L: Lanes>(
     ps: &PixelSampling,
     at: impl Fn(usize) -> SampleAt,
 ) -> (Path<L>, Rays<L>) {
-    let (draws, x, y) = camera_sample::<L>(ps, &at);
+    let at = crate::integrator::samples_at::<L>(at);
+    let at = |l: usize| at[l];
+    let (draws, x, y) = camera_sample::<L>(ps, at);
     let (o, d, _) = scene.camera().rays::<L>(x, y);
     let path = Path {
         slot: I::<L>::from_fn(|l| at(l).slot as i32),
