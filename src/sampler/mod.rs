@@ -263,7 +263,37 @@ impl<L: Lanes> Draws<L> {
             };
             return [a, b];
         }
+        if L::N == 1
+            && self.kind == SamplerKind::Sobol
+            && slot != Slot::Camera
+            && self.vertex.lane(0) < VERTICES
+        {
+            return self.vertex_draw(slot, dims);
+        }
         self.draw_sampled(slot, dims, m)
+    }
+
+    /// A one-lane sample's Sobol numbers of `slot` at its vertex (within the budget),
+    /// from the vertex's eight numbers, made at once ([`Draws::vertex_numbers`]).
+    #[inline(always)]
+    fn vertex_draw(&mut self, slot: Slot, dims: Dims) -> [F<L>; 2] {
+        let v = self.vertex.lane(0);
+        if self.cached != v {
+            let numbers = self.vertex_numbers(v);
+            self.cache.as_mut().copy_from_slice(&numbers);
+            self.cached = v;
+        }
+        // Lanes of VERTEX_LANES.
+        let (a, b) = match slot {
+            Slot::LightChoice | Slot::Camera => (0, 0),
+            Slot::LightPoint => (1, 2),
+            Slot::BsdfLobe => (3, 3),
+            Slot::BsdfDir => (4, 5),
+            Slot::Roulette => (6, 6),
+        };
+        let cache = self.cache.as_ref();
+        let second = if dims == Dims::Both { cache[b] } else { 0.0 };
+        [F::<L>::splat(cache[a]), F::<L>::splat(second)]
     }
 
     /// [`Draws::draw`] for the stratified and Sobol samplers: out of line, so that the
@@ -289,17 +319,6 @@ impl<L: Lanes> Draws<L> {
         }
         if !within.any() {
             return u;
-        }
-        if L::N == 1 && self.kind == SamplerKind::Sobol && slot != Slot::Camera {
-            let v = self.vertex.lane(0);
-            if self.cached != v {
-                let numbers = self.vertex_numbers(v);
-                self.cache.as_mut().copy_from_slice(&numbers);
-                self.cached = v;
-            }
-            let lane = |c: u32| VERTEX_LANES.iter().position(|&q| q == (offset, c));
-            let cache = self.cache.as_ref();
-            return [lane(0), lane(1)].map(|k| F::<L>::splat(k.map_or(0.0, |k| cache[k])));
         }
         let dim = match slot {
             Slot::Camera => I::<L>::splat(0),
