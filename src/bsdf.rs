@@ -274,14 +274,14 @@ impl<L: Lanes> Bsdf<L> {
         }
     }
 
-    /// Draws `wi` for `wo` in the lanes of `live`, each lane from its own stream; `ok` is
-    /// clear where the sample carries nothing.
+    /// Draws `wi` for `wo` in the lanes of `live`, each lane from its own sample's draws;
+    /// `ok` is clear where the sample carries nothing.
     #[inline(always)]
     pub fn sample(
         &self,
         wo: V<L>,
         n: V<L>,
-        rng: &mut Draws<L>,
+        draws: &mut Draws<L>,
         live: M<L>,
         mode: (Sampling, Transport),
     ) -> BsdfSample<L> {
@@ -289,13 +289,13 @@ impl<L: Lanes> Bsdf<L> {
         let mut s = BsdfSample::none();
         let m = live & self.diffuse;
         if m.any() {
-            s = s.merge(m, self.sample_diffuse(wo, n, rng, m, sampling));
+            s = s.merge(m, self.sample_diffuse(wo, n, draws, m, sampling));
         }
         let m = live & self.glossy;
         if m.any() {
             let g = match sampling {
-                Sampling::Importance => self.sample_lobe(wo, n, rng, m),
-                Sampling::Uniform => self.sample_glossy_uniform(wo, n, rng, m),
+                Sampling::Importance => self.sample_lobe(wo, n, draws, m),
+                Sampling::Uniform => self.sample_glossy_uniform(wo, n, draws, m),
             };
             s = s.merge(m, g);
         }
@@ -306,7 +306,7 @@ impl<L: Lanes> Bsdf<L> {
         }
         let m = live & self.glass;
         if m.any() {
-            s = s.merge(m, self.sample_glass(wo, n, rng, m, transport));
+            s = s.merge(m, self.sample_glass(wo, n, draws, m, transport));
         }
         s
     }
@@ -317,12 +317,12 @@ impl<L: Lanes> Bsdf<L> {
         &self,
         wo: V<L>,
         n: V<L>,
-        rng: &mut Draws<L>,
+        draws: &mut Draws<L>,
         m: M<L>,
         sampling: Sampling,
     ) -> BsdfSample<L> {
         let (nf, cos_o) = facing::<L>(wo, n);
-        let u = rng.get2(Slot::BsdfDir, m);
+        let u = draws.get2(Slot::BsdfDir, m);
         match sampling {
             Sampling::Importance => {
                 let l = cosine_hemisphere::<L>(u);
@@ -351,10 +351,10 @@ impl<L: Lanes> Bsdf<L> {
 
     /// A glossy direction drawn from the Gaussian lobe around the mirror direction of `wo`.
     #[inline(always)]
-    fn sample_lobe(&self, wo: V<L>, n: V<L>, rng: &mut Draws<L>, m: M<L>) -> BsdfSample<L> {
+    fn sample_lobe(&self, wo: V<L>, n: V<L>, draws: &mut Draws<L>, m: M<L>) -> BsdfSample<L> {
         let (nf, cos_o) = facing::<L>(wo, n);
         let r = reflect::<L>(wo, nf);
-        let (local, found) = self.lobe_direction(rng, m);
+        let (local, found) = self.lobe_direction(draws, m);
         let wi = to_world::<L>(local, r);
         let cos_i = wi.dot(nf);
         let zero = F::<L>::zero();
@@ -376,7 +376,7 @@ impl<L: Lanes> Bsdf<L> {
     /// `sin θ / θ`, which leaves θ with density `∝ exp(-θ²/2σ²) sin θ`. Lanes draw until
     /// they accept (three numbers a try); `found` is clear in lanes that gave up.
     #[inline(always)]
-    pub(crate) fn lobe_direction(&self, rng: &mut Draws<L>, m: M<L>) -> (V<L>, M<L>) {
+    pub(crate) fn lobe_direction(&self, draws: &mut Draws<L>, m: M<L>) -> (V<L>, M<L>) {
         let mut pending = m;
         let mut dir = V3::zero();
         for k in 0..MAX_TRIES {
@@ -386,11 +386,11 @@ impl<L: Lanes> Bsdf<L> {
             // The first try takes the budget's numbers (θ and φ the direction's pair, the
             // acceptance the lobe's number), later tries extra ones.
             let ([u, v], accept) = if k == 0 {
-                rng.get2_around(Slot::BsdfDir, Slot::BsdfLobe, pending)
+                draws.get2_around(Slot::BsdfDir, Slot::BsdfLobe, pending)
             } else {
-                let u = rng.extra(pending);
-                let accept = rng.extra(pending);
-                ([u, rng.extra(pending)], accept)
+                let u = draws.extra(pending);
+                let accept = draws.extra(pending);
+                ([u, draws.extra(pending)], accept)
             };
             let theta = self.sigma * (c::<L>(-2.0) * math::ln_1p(-u * self.trunc)).sqrt();
             let (s, co) = math::sin_cos(theta);
@@ -411,11 +411,11 @@ impl<L: Lanes> Bsdf<L> {
         &self,
         wo: V<L>,
         n: V<L>,
-        rng: &mut Draws<L>,
+        draws: &mut Draws<L>,
         m: M<L>,
     ) -> BsdfSample<L> {
         let (nf, _) = facing::<L>(wo, n);
-        let u = rng.get2(Slot::BsdfDir, m);
+        let u = draws.get2(Slot::BsdfDir, m);
         let wi = to_world::<L>(uniform_hemisphere::<L>(u), nf);
         let f = self.eval(wo, wi, n, Sampling::Uniform).f;
         let cos = wi.dot(nf).max(F::<L>::zero());
@@ -437,7 +437,7 @@ impl<L: Lanes> Bsdf<L> {
         &self,
         wo: V<L>,
         n: V<L>,
-        rng: &mut Draws<L>,
+        draws: &mut Draws<L>,
         m: M<L>,
         transport: Transport,
     ) -> BsdfSample<L> {
@@ -450,7 +450,7 @@ impl<L: Lanes> Bsdf<L> {
         let co = cos_n.abs();
         let eta = eta_i / eta_t;
         let sin2_t = eta * eta * (one - co * co).max(F::<L>::zero());
-        let u = rng.get1(Slot::BsdfLobe, m);
+        let u = draws.get1(Slot::BsdfLobe, m);
         let tir = sin2_t.ge(one);
         let cos_t = (one - F::<L>::select(tir, F::<L>::zero(), sin2_t)).sqrt();
         let mut r = fresnel::<L>(co, cos_t, eta_i, eta_t);
