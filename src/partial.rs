@@ -147,12 +147,15 @@ pub fn checksum(bytes: &[u8]) -> u64 {
 impl Partial {
     /// The file's bytes.
     pub fn encode(&self) -> Vec<u8> {
-        let f = &self.film;
-        let header = serde_json::to_vec(&self.header).expect("a header serialises");
+        Self::encode_parts(&self.header, &self.film)
+    }
+
+    /// The bytes of the partial film of `header` and `film`, without taking the film.
+    pub fn encode_parts(h: &Header, f: &Film) -> Vec<u8> {
+        let header = serde_json::to_vec(h).expect("a header serialises");
         let n = f.count.len();
-        let mut out = Vec::with_capacity(
-            24 + header.len() + n * if self.header.splats { 76 } else { 52 } + 8,
-        );
+        let mut out =
+            Vec::with_capacity(24 + header.len() + n * if h.splats { 76 } else { 52 } + 8);
         out.extend_from_slice(MAGIC);
         out.extend_from_slice(&VERSION.to_le_bytes());
         out.extend_from_slice(&(header.len() as u32).to_le_bytes());
@@ -169,7 +172,7 @@ impl Partial {
         for c in &f.count {
             out.extend_from_slice(&c.to_le_bytes());
         }
-        if self.header.splats {
+        if h.splats {
             put(&mut out, &f.splat);
         }
         let sum = checksum(&out);

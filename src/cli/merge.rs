@@ -85,14 +85,10 @@ pub(super) fn run(a: MergeArgs) -> Result<i32> {
         eprintln!("{what}");
     }
     if let Some(p) = &a.partial {
-        let Some(header) = m.header.clone() else {
+        let Some(header) = &m.header else {
             bail!("--partial: films with gaps between them have no single sample range");
         };
-        let partial = Partial {
-            header,
-            film: m.film.clone(),
-        };
-        image_io::write_atomic(p, &partial.encode())?;
+        image_io::write_atomic(p, &Partial::encode_parts(header, &m.film))?;
     }
     let rgb = m.film.rgb();
     for p in a.output.iter().chain(&a.hdr) {

@@ -147,11 +147,8 @@ pub(super) fn run(a: RenderArgs) -> Result<i32> {
         if out.interrupted {
             eprintln!("interrupted: no partial film written (its range would be incomplete)");
         } else {
-            let partial = Partial {
-                header: partial_header(&a, &settings, &out.film)?,
-                film: out.film.clone(),
-            };
-            image_io::write_atomic(p, &partial.encode())?;
+            let header = partial_header(&a, &settings, &out.film)?;
+            image_io::write_atomic(p, &Partial::encode_parts(&header, &out.film))?;
         }
     }
     let summary = Summary::of(&a, &settings, &out, scene.geometry());
