@@ -30,7 +30,8 @@
 //! * [`simd_isa`] and [`registers_per_packet`], what this build compiled to;
 //! * `glam`'s [`Vec3`] and the [`wide`] crate, re-exported so callers use the same versions.
 
-#![forbid(unsafe_code)]
+// The one exception, allowed where it stands: the BVH's cache prefetch hint.
+#![deny(unsafe_code)]
 
 pub mod bvh;
 pub mod geometry;

@@ -5,8 +5,8 @@
 //!   children whose boxes are stored as structure of arrays ([`node`]), so one ray meets
 //!   all eight boxes in one SIMD step. Leaves are blocks of up to eight spheres in the flat
 //!   list's layout, tested by the same kernels.
-//! * **Traversal** ([`traverse`]): scalar (the reference), single-ray over wide nodes, and
-//!   packets that hand divergent lanes over to single-ray traversal.
+//! * **Traversal** ([`traverse`]): scalar (the reference), single-ray over wide nodes
+//!   ([`walk`]), and packets that hand divergent lanes over to single-ray walks.
 //! * **Same answers as the flat list**: boxes are padded beyond the sphere kernels'
 //!   rounding (see [`node`]), so no sphere the flat list would hit is ever skipped, and the
 //!   tie rule (closest `t`, then smallest id) makes the result independent of the order
@@ -18,6 +18,7 @@
 mod build;
 mod node;
 mod traverse;
+mod walk;
 
 pub(crate) use build::Item;
 

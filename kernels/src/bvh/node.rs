@@ -51,6 +51,14 @@ impl Node {
         child: [EMPTY; LANES],
     };
 
+    /// The bit set of the slots holding a child. Only these may be entered: a ray whose
+    /// padded origin overflows gets NaN slab distances, which pass every box, empty or not.
+    #[inline(always)]
+    pub(crate) fn occupied(&self) -> u32 {
+        let child: wide::i32x8 = wide::bytemuck::cast(self.child);
+        (!child.simd_eq(wide::i32x8::splat(EMPTY as i32))).to_bitmask() as u32
+    }
+
     /// Puts child `c` (reference `child`, box `lo..hi`) in slot `c`.
     pub(crate) fn set(&mut self, c: usize, child: u32, lo: [f32; 3], hi: [f32; 3]) {
         for a in 0..3 {

@@ -1,9 +1,10 @@
 //! Traversal in every layout: the scalar reference (one ray, one child box at a time),
 //! single-ray traversal over wide nodes (one ray against eight child boxes at once, for
-//! incoherent rays), and packet traversal (eight rays against one child box at a time,
-//! descending while any lane's interval meets the box). Only a packet whose rays point into
-//! one octant is traversed as a packet; it hands a child over to single-ray traversal,
-//! lane by lane, once at most [`SWITCH`] of its lanes meet it, as Embree's hybrid
+//! incoherent rays; see [`super::walk`]), and packet traversal (eight rays against one
+//! child box at a time, descending while any lane's interval meets the box). Only a packet
+//! whose rays point into one octant is traversed as a packet; it hands a child over to
+//! single-ray walks, two lanes at a time, once at most [`SWITCH`] of its lanes meet it, as
+//! Embree's hybrid
 //! traversal does: coherent packets (camera rays, shadow rays towards one light) stay
 //! packets, divergent ones stop paying eight lanes for one.
 //!
@@ -14,15 +15,15 @@
 
 use std::cell::RefCell;
 
-use wide::{f32x8, i32x8};
+use wide::f32x8;
 
 use super::Bvh;
 use super::build::MAX_DEPTH;
 use super::node::{EMPTY, LEAF, Node, PacketBox, RayBox};
+use super::walk::{Any, Closest};
 use crate::ray::{Hit, Hit8, LANES, Ray, Ray8};
 use crate::sphere::{
-    Compact, Pre, Pre8, block_intersect, block_intersect_wide, block_intersect8, block_occluded,
-    block_occluded_wide, block_occluded8, reduce_closest,
+    Compact, Pre, Pre8, block_intersect, block_intersect8, block_occluded, block_occluded8,
 };
 
 /// Lanes at or below which a packet leaves a child to single-ray traversal.
@@ -31,12 +32,16 @@ const SWITCH: u32 = 4;
 thread_local! {
     /// Each thread's traversal stacks (a packet's, and the one its lanes use alone), kept
     /// from query to query rather than set up (and zeroed) for each.
-    static STACKS: RefCell<(Stack, Stack)> = RefCell::new((Stack::new(), Stack::new()));
+    static STACKS: RefCell<(Stack, Stacks)> =
+        RefCell::new((Stack::new(), [Stack::new(), Stack::new()]));
 }
 
-/// Runs `f` with this thread's two stacks.
+/// The stacks of two rays walked together.
+type Stacks = [Stack; 2];
+
+/// Runs `f` with this thread's stacks: a packet's, and its lanes' when they walk alone.
 #[inline(always)]
-fn with_stacks<R>(f: impl FnOnce(&mut Stack, &mut Stack) -> R) -> R {
+fn with_stacks<R>(f: impl FnOnce(&mut Stack, &mut Stacks) -> R) -> R {
     STACKS.with(|s| {
         let (a, b) = &mut *s.borrow_mut();
         f(a, b)
@@ -47,10 +52,10 @@ fn with_stacks<R>(f: impl FnOnce(&mut Stack, &mut Stack) -> R) -> R {
 const STACK: usize = (LANES - 1) * MAX_DEPTH + 1;
 
 /// Nodes still to visit, each with the distance at which its box starts.
-pub(crate) struct Stack {
+pub(super) struct Stack {
     node: [u32; STACK],
     key: [f32; STACK],
-    len: usize,
+    pub(super) len: usize,
 }
 
 impl Stack {
@@ -76,7 +81,7 @@ impl Stack {
 
     /// The next node whose box starts at or before `bound`, skipping the others.
     #[inline(always)]
-    fn pop_within(&mut self, bound: f32) -> Option<u32> {
+    pub(super) fn pop_within(&mut self, bound: f32) -> Option<u32> {
         while let Some((n, key)) = self.pop() {
             if key <= bound {
                 return Some(n);
@@ -94,7 +99,7 @@ impl Stack {
 
     /// Pushes `(key, child)` pairs in their order (the last is popped first).
     #[inline(always)]
-    fn push_all(&mut self, hits: &[(f32, u32)]) {
+    pub(super) fn push_all(&mut self, hits: &[(f32, u32)]) {
         for &(key, node) in hits {
             (self.node[self.len], self.key[self.len]) = (node, key);
             self.len += 1;
@@ -104,7 +109,7 @@ impl Stack {
 
 /// Sorts `(key, child)` pairs by decreasing key (at most eight: insertion sort).
 #[inline(always)]
-fn sort_far_first(hits: &mut [(f32, u32)]) {
+pub(super) fn sort_far_first(hits: &mut [(f32, u32)]) {
     for i in 1..hits.len() {
         let mut j = i;
         while j > 0 && hits[j - 1].0 < hits[j].0 {
@@ -115,14 +120,14 @@ fn sort_far_first(hits: &mut [(f32, u32)]) {
 }
 
 /// What a popped reference names.
-enum Visit<'a> {
+pub(super) enum Visit<'a> {
     Leaf(&'a Compact),
     Inner(&'a Node),
 }
 
 impl Bvh {
     #[inline(always)]
-    fn visit(&self, r: u32) -> Visit<'_> {
+    pub(super) fn visit(&self, r: u32) -> Visit<'_> {
         if r & LEAF != 0 {
             Visit::Leaf(&self.leaves[(r & !LEAF) as usize])
         } else {
@@ -173,84 +178,73 @@ impl Bvh {
 
     /// Closest hit of one ray, eight child boxes and eight spheres per step.
     pub(crate) fn intersect_wide(&self, ray: &Ray, hit: &mut Hit) {
-        with_stacks(|st, _| self.intersect_single(self.root, ray, hit, st));
+        with_stacks(|_, st| {
+            *hit = self
+                .walk_one(Closest::new(self, self.root, ray, *hit), &mut st[0])
+                .hit(*hit);
+        });
     }
 
     /// Whether one ray hits a sphere in `(tmin, tmax)`, eight boxes and spheres per step.
     pub(crate) fn occluded_wide(&self, ray: &Ray) -> bool {
-        with_stacks(|st, _| self.occluded_single(self.root, ray, st))
-    }
-
-    fn intersect_single(&self, start: u32, ray: &Ray, hit: &mut Hit, st: &mut Stack) {
-        let r8 = Pre::new(ray).splat();
-        let rb = RayBox::new(ray, self.origin);
-        // Per-lane bests over all leaves, folded once at the end; `bound` is their minimum.
-        let mut best = f32x8::splat(hit.t);
-        let mut prim = i32x8::splat(hit.prim as i32);
-        let mut bound = hit.t;
-        st.len = 0;
-        let mut next = Some(start);
-        while let Some(mut n) = next {
-            // Down the nearest child, leaving the others on the stack, to a leaf or a node
-            // whose boxes the ray misses.
-            let leaf = loop {
-                match self.visit(n) {
-                    Visit::Leaf(blk) => break Some(blk),
-                    Visit::Inner(node) => match descend(&rb, node, bound, st) {
-                        Some(c) => n = c,
-                        None => break None,
-                    },
-                }
-            };
-            if let Some(blk) = leaf
-                && block_intersect_wide::<false, _>(blk, &r8, &mut best, &mut prim)
-            {
-                bound = lane_min(best);
-            }
-            next = st.pop_within(bound);
-        }
-        reduce_closest(best, prim, hit);
-    }
-
-    fn occluded_single(&self, start: u32, ray: &Ray, st: &mut Stack) -> bool {
-        let r8 = Pre::new(ray).splat();
-        let rb = RayBox::new(ray, self.origin);
-        let tmax = f32x8::splat(ray.tmax);
-        st.len = 0;
-        let mut next = Some(start);
-        while let Some(mut n) = next {
-            let leaf = loop {
-                match self.visit(n) {
-                    Visit::Leaf(blk) => break Some(blk),
-                    Visit::Inner(node) => match descend(&rb, node, ray.tmax, st) {
-                        Some(c) => n = c,
-                        None => break None,
-                    },
-                }
-            };
-            if let Some(blk) = leaf
-                && block_occluded_wide(blk, &r8, tmax)
-            {
-                return true;
-            }
-            next = st.pop_within(f32::INFINITY);
-        }
-        false
+        with_stacks(|_, st| {
+            self.walk_one(Any::new(self, self.root, ray), &mut st[0])
+                .blocked
+        })
     }
 
     // ---- packets of eight rays -----------------------------------------------------------
+
+    /// Closest hits of a packet's `lanes`, each walked alone from node `start`.
+    fn intersect_lanes(
+        &self,
+        start: u32,
+        rays: &Ray8,
+        lanes: u32,
+        hit: &mut Hit8,
+        st: &mut Stacks,
+    ) {
+        let prior = *hit;
+        self.walk_lanes(
+            lanes,
+            st,
+            |l| Closest::new(self, start, &rays.lane(l), prior.lane(l)),
+            |l, w| {
+                let h = w.hit(prior.lane(l));
+                hit.t.as_mut_array()[l] = h.t;
+                hit.prim.as_mut_array()[l] = h.prim as i32;
+            },
+        );
+    }
+
+    /// Adds to `blocked` those of a packet's `lanes` that hit a sphere, each walked alone
+    /// from node `start`.
+    fn occluded_lanes(
+        &self,
+        start: u32,
+        rays: &Ray8,
+        lanes: u32,
+        blocked: &mut f32x8,
+        st: &mut Stacks,
+    ) {
+        self.walk_lanes(
+            lanes,
+            st,
+            |l| Any::new(self, start, &rays.lane(l)),
+            |l, w| {
+                if w.blocked {
+                    blocked.as_mut_array()[l] = f32::from_bits(u32::MAX);
+                }
+            },
+        );
+    }
 
     /// Closest hits of a packet, into `hit` (NaN `t` in inactive lanes, as
     /// [`Hit8::none`] gives, keeps them out of every box).
     pub(crate) fn intersect8(&self, rays: &Ray8, r: &Pre8, hit: &mut Hit8) {
         with_stacks(|st, single| {
             if !coherent(rays) {
-                for l in bits(rays.active_bits()) {
-                    let mut h = hit.lane(l);
-                    self.intersect_single(self.root, &rays.lane(l), &mut h, single);
-                    hit.t.as_mut_array()[l] = h.t;
-                    hit.prim.as_mut_array()[l] = h.prim as i32;
-                }
+                self.intersect_lanes(self.root, rays, rays.active_bits(), hit, single);
                 return;
             }
             let pb = PacketBox::new(rays, self.origin);
@@ -270,14 +264,7 @@ impl Bvh {
                 for (c, child) in children(node) {
                     match meet(&pb, node, c, hit.t) {
                         Meet::Packet(key) => list.push(key, child),
-                        Meet::Alone(lanes) => {
-                            for l in bits(lanes) {
-                                let mut h = hit.lane(l);
-                                self.intersect_single(child, &rays.lane(l), &mut h, single);
-                                hit.t.as_mut_array()[l] = h.t;
-                                hit.prim.as_mut_array()[l] = h.prim as i32;
-                            }
-                        }
+                        Meet::Alone(lanes) => self.intersect_lanes(child, rays, lanes, hit, single),
                         Meet::None => {}
                     }
                 }
@@ -292,11 +279,7 @@ impl Bvh {
         with_stacks(|st, single| {
             if !coherent(rays) {
                 let open = !(blocked.to_bitmask() | settled.to_bitmask());
-                for l in bits(open & 0xff) {
-                    if self.occluded_single(self.root, &rays.lane(l), single) {
-                        blocked.as_mut_array()[l] = f32::from_bits(u32::MAX);
-                    }
-                }
+                self.occluded_lanes(self.root, rays, open & 0xff, blocked, single);
                 return;
             }
             let pb = PacketBox::new(rays, self.origin);
@@ -320,11 +303,7 @@ impl Bvh {
                     match meet(&pb, node, c, bound) {
                         Meet::Packet(key) => list.push(key, child),
                         Meet::Alone(lanes) => {
-                            for l in bits(lanes) {
-                                if self.occluded_single(child, &rays.lane(l), single) {
-                                    blocked.as_mut_array()[l] = f32::from_bits(u32::MAX);
-                                }
-                            }
+                            self.occluded_lanes(child, rays, lanes, blocked, single);
                         }
                         Meet::None => {}
                     }
@@ -379,50 +358,22 @@ fn scalar_children(rb: &RayBox, node: &Node, tmax: f32) -> ChildList {
     list
 }
 
-/// One step down for one ray: tests all eight boxes of `node` at once and returns the
-/// nearest child met within `(tmin, tmax)`, pushing the others, farther first. `None` if it
-/// meets none.
-#[inline(always)]
-fn descend(rb: &RayBox, node: &Node, tmax: f32, st: &mut Stack) -> Option<u32> {
-    let (tn, meets) = rb.hit8(node, tmax);
-    let mut m = meets.to_bitmask();
-    if m == 0 {
-        return None;
-    }
-    let first = m.trailing_zeros() as usize;
-    m &= m - 1;
-    if m == 0 {
-        return Some(node.child[first]).filter(|&c| c != EMPTY);
-    }
-    let tn = tn.to_array();
-    let mut list = ChildList::default();
-    for c in bits(m | 1 << first) {
-        if node.child[c] != EMPTY {
-            list.push(tn[c], node.child[c]);
-        }
-    }
-    sort_far_first(&mut list);
-    let (_, nearest) = list.pop()?;
-    st.push_all(&list);
-    Some(nearest)
-}
-
 /// Up to eight `(entry distance, child)` pairs.
 #[derive(Default)]
-struct ChildList {
+pub(super) struct ChildList {
     hits: [(f32, u32); LANES],
     len: usize,
 }
 
 impl ChildList {
     #[inline(always)]
-    fn push(&mut self, t: f32, child: u32) {
+    pub(super) fn push(&mut self, t: f32, child: u32) {
         self.hits[self.len] = (t, child);
         self.len += 1;
     }
 
     #[inline(always)]
-    fn pop(&mut self) -> Option<(f32, u32)> {
+    pub(super) fn pop(&mut self) -> Option<(f32, u32)> {
         self.len = self.len.checked_sub(1)?;
         Some(self.hits[self.len])
     }
@@ -455,7 +406,7 @@ fn coherent(rays: &Ray8) -> bool {
 
 /// The set bits of `m`, lowest first.
 #[inline(always)]
-fn bits(mut m: u32) -> impl Iterator<Item = usize> {
+pub(super) fn bits(mut m: u32) -> impl Iterator<Item = usize> {
     std::iter::from_fn(move || {
         (m != 0).then(|| {
             let l = m.trailing_zeros() as usize;
@@ -476,7 +427,7 @@ fn lane_max(v: f32x8) -> f32 {
 
 /// The smallest lane, NaN lanes left out (+inf if all are NaN).
 #[inline(always)]
-fn lane_min(v: f32x8) -> f32 {
+pub(super) fn lane_min(v: f32x8) -> f32 {
     let a = v.to_array();
     let m = |x: f32, y: f32| if x < y || y.is_nan() { x } else { y };
     let [a0, a1, a2, a3, a4, a5, a6, a7] = a;

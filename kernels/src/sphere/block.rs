@@ -15,6 +15,7 @@ use crate::ray::{Hit, Hit8, LANES};
 
 /// Eight compact spheres in structure-of-arrays form (Embree's "SoA primitives" block).
 #[derive(Clone, Copy, Debug)]
+#[repr(align(64))]
 pub(crate) struct Compact {
     cx: f32x8,
     cy: f32x8,
