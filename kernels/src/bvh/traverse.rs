@@ -4,9 +4,8 @@
 //! child box at a time, descending while any lane's interval meets the box). Only a packet
 //! whose rays point into one octant is traversed as a packet; it hands a child over to
 //! single-ray walks, two lanes at a time, once at most [`SWITCH`] of its lanes meet it, as
-//! Embree's hybrid
-//! traversal does: coherent packets (camera rays, shadow rays towards one light) stay
-//! packets, divergent ones stop paying eight lanes for one.
+//! Embree's hybrid traversal does: coherent packets (camera rays, shadow rays towards one
+//! light) stay packets, divergent ones stop paying eight lanes for one.
 //!
 //! Every layout visits children nearest first and skips a box that starts beyond the best
 //! hit so far (closest hit) or stops at the first hit (any hit). Leaves run the sphere
@@ -30,7 +29,7 @@ use crate::sphere::{
 const SWITCH: u32 = 4;
 
 thread_local! {
-    /// Each thread's traversal stacks (a packet's, and the one its lanes use alone), kept
+    /// Each thread's traversal stacks (a packet's, and the two its lanes walk with), kept
     /// from query to query rather than set up (and zeroed) for each.
     static STACKS: RefCell<(Stack, Stacks)> =
         RefCell::new((Stack::new(), [Stack::new(), Stack::new()]));
