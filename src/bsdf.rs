@@ -46,7 +46,17 @@ enum Kind {
     Glass,
 }
 
+/// A material's kind and Schlick flag as one integer: the kind in the low bits.
+const KIND_BITS: i32 = 0b11;
+const SCHLICK_BIT: i32 = 0b100;
+const _: () = assert!(Kind::Glass as i32 <= KIND_BITS);
+
 impl MaterialParams {
+    #[inline(always)]
+    fn tag(&self) -> i32 {
+        self.kind as i32 | if self.schlick { SCHLICK_BIT } else { 0 }
+    }
+
     pub fn of(m: &Material) -> MaterialParams {
         let rgb = |c: glam::Vec3| c.to_array();
         let none = MaterialParams::default();
@@ -160,14 +170,9 @@ impl<L: Lanes> Bsdf<L> {
     #[inline(always)]
     pub fn gather(table: &[MaterialParams], ids: I<L>) -> Self {
         let p = |l: usize| &table[ids.lane(l) as usize];
-        let lanes_where = |f: &dyn Fn(&MaterialParams) -> bool| {
-            let mut bits = 0u32;
-            for l in 0..L::N {
-                bits |= (f(p(l)) as u32) << l;
-            }
-            M::<L>::from_bitmask(bits)
-        };
-        let kind = |k: Kind| lanes_where(&|m| m.kind == k);
+        // Kind and Schlick flag gathered once, as one integer a lane, and tested in lanes.
+        let tag = I::<L>::from_fn(|l| p(l).tag());
+        let kind = |k: Kind| (tag & I::<L>::splat(KIND_BITS)).eq(I::<L>::splat(k as i32));
         Bsdf {
             diffuse: kind(Kind::Diffuse),
             glossy: kind(Kind::Glossy),
@@ -183,7 +188,7 @@ impl<L: Lanes> Bsdf<L> {
             norm: lanes::<L>(|l| p(l).norm),
             trunc: lanes::<L>(|l| p(l).trunc),
             ior: lanes::<L>(|l| p(l).ior),
-            schlick: lanes_where(&|m| m.schlick),
+            schlick: (tag & I::<L>::splat(SCHLICK_BIT)).eq(I::<L>::splat(SCHLICK_BIT)),
         }
     }
 

@@ -3,7 +3,7 @@
 use crate::num::positive64;
 use glam::{DVec3, Vec3};
 
-use crate::lanes::{D, F, I, Int, Lanes, M, Real, V, V3, VD, narrow3, widen3};
+use crate::lanes::{Bits, D, F, I, Lanes, M, Real, V, V3, VD, narrow3, widen3};
 use crate::spawn::{Rays, offset};
 
 /// A pinhole camera. Primary rays start on the near plane (`near` along the view direction,
@@ -170,6 +170,9 @@ pub struct Raster<L: Lanes> {
     pub fy: F<L>,
 }
 
+/// Where [`Camera::see`] clamps the pixel coordinates of points far off the image.
+const OFF_IMAGE: f64 = (1 << 20) as f64;
+
 /// Points as the camera sees them ([`Camera::see`]).
 #[derive(Clone, Copy, Debug)]
 pub struct Seen<L: Lanes> {
@@ -242,21 +245,16 @@ impl Camera {
         let dist_o = to_o.length();
         let depth_o = -to_o.dot(fw);
         let tmax = L::narrow(dist_o - D::<L>::splat(self.near) * dist_o / depth_o) - err;
-        // In the image, the pixel is clamped to it (a position that rounded onto the far
-        // edge stays on the last pixel); off it (with a margin), floored.
-        let cell = |v: f64, n: u32| {
-            let f = v.floor();
-            if v >= 0.0 && v < n as f64 {
-                (f as i32).min(n as i32 - 1)
-            } else {
-                f as i32
-            }
-        };
+        // The pixel and the position in it, in lanes. Lanes far off the image (never
+        // splatted: not `ok`) are clamped to ±2²⁰ first, so that every width converts them
+        // alike; an image position below w + margin always floors below 2²⁰.
+        let big = D::<L>::splat(OFF_IMAGE);
+        let cell = |v: D<L>| L::narrow(v.floor().max(-big).min(big)).to_int_exact();
         let raster = Raster {
-            ix: I::<L>::from_fn(|l| cell(px.lane(l), self.width)),
-            iy: I::<L>::from_fn(|l| cell(py.lane(l), self.height)),
-            fx: F::<L>::from_fn(|l| (px.lane(l) - px.lane(l).floor()) as f32),
-            fy: F::<L>::from_fn(|l| (py.lane(l) - py.lane(l).floor()) as f32),
+            ix: cell(px),
+            iy: cell(py),
+            fx: L::narrow(px - px.floor()),
+            fy: L::narrow(py - py.floor()),
         };
         Seen {
             ok: L::mask_to_f(in_image & beyond_near) & tmax.gt(F::<L>::zero()),

@@ -146,23 +146,29 @@ impl<T: Packed> Packets<T> {
     /// The packets, the last one possibly partial.
     #[inline(always)]
     pub fn packets(&self) -> &[T] {
-        &self.packets
+        &self.packets[..self.len.div_ceil(LANES)]
     }
 
-    /// Appends the lanes of `v` set in `keep`, in lane order.
+    /// The packets, to update in place.
+    #[inline(always)]
+    pub fn packets_mut(&mut self) -> &mut [T] {
+        let live = self.len.div_ceil(LANES);
+        &mut self.packets[..live]
+    }
+
+    /// Appends the lanes of `v` set in `keep`, in lane order, straight into the packet
+    /// they start in and the one after, which the list keeps beyond its last (so that a
+    /// packet of state, hundreds of bytes, is never built aside and copied in).
     #[inline(always)]
     pub fn push_lanes(&mut self, v: &T, keep: u32) {
         if keep & 0xff == 0 {
             return;
         }
         let (k, a) = Appender::new(&mut self.len, keep);
-        if self.packets.len() == k {
+        while self.packets.len() < k + 2 {
             self.packets.push(T::default());
         }
-        let mut next = T::default();
-        v.append(&mut self.packets[k], &mut next, &a);
-        if self.len > (k + 1) * LANES {
-            self.packets.push(next);
-        }
+        let (head, tail) = self.packets.split_at_mut(k + 1);
+        v.append(&mut head[k], &mut tail[0], &a);
     }
 }

@@ -55,6 +55,15 @@ impl<'a> Sink<'a> {
     #[inline(always)]
     pub fn splat(&mut self, slot: u32, at: RasterPoint, value: Vec3, weight: f32, strategy: u32) {
         let (filter, size) = (self.filter, self.size);
+        if filter.is_pixel_box() {
+            // The default filter covers one pixel with weight one.
+            let pixel = at.iy as u32 * size.0 + at.ix as u32;
+            self.splats.push((slot, Splat { pixel, value }));
+            if self.record {
+                self.keep(strategy, pixel, true, value, unweighted(value, weight));
+            }
+            return;
+        }
         filter.footprint((at.ix, at.iy), (at.fx, at.fy), size, |pixel, w| {
             let value = if w == 1.0 { value } else { value * w };
             self.splats.push((slot, Splat { pixel, value }));

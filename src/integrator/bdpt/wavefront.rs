@@ -162,11 +162,11 @@ impl Waves<'_> {
             self.queue.clear();
             for k in 0..self.rays.num_packets() {
                 let packet = &self.rays.packets()[k];
-                let mut p = paths.packets()[k];
+                let p = &mut paths.packets_mut()[k];
                 let hit = self.hits[k];
                 let step = light_subpath::step::<W8>(
                     ctx,
-                    &mut p,
+                    p,
                     &Rays::of(packet),
                     (hit.prim, hit.t),
                     packet.active,
@@ -190,7 +190,7 @@ impl Waves<'_> {
                 }
                 let alive = step.alive.bitmask();
                 self.next_rays.push_lanes(&step.next.packet(), alive);
-                next.push_lanes(&p, alive);
+                next.push_lanes(p, alive);
             }
             self.queue.resolve(self.job.tracer, sink, true);
             std::mem::swap(paths, next);
@@ -234,11 +234,11 @@ impl Waves<'_> {
             self.queue.clear();
             for k in 0..self.rays.num_packets() {
                 let packet = &self.rays.packets()[k];
-                let mut p = paths.packets()[k];
+                let p = &mut paths.packets_mut()[k];
                 let hit = self.hits[k];
                 let step = camera_subpath::step::<W8>(
                     ctx,
-                    &mut p,
+                    p,
                     &Rays::of(packet),
                     (hit.prim, hit.t),
                     packet.active,
@@ -246,7 +246,7 @@ impl Waves<'_> {
                 self.camera_vertex(&step, light, sink);
                 let alive = step.alive.bitmask();
                 self.next_rays.push_lanes(&step.next.packet(), alive);
-                next.push_lanes(&p, alive);
+                next.push_lanes(p, alive);
             }
             self.queue.resolve(self.job.tracer, sink, false);
             std::mem::swap(paths, next);

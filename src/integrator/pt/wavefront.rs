@@ -110,9 +110,9 @@ fn wave(ctx: Ctx, job: &TileJob, sc: &mut Scratch, out: &mut TileSamples) {
     for k in 0..packets {
         let packet = &sc.rays.packets()[k];
         let live = packet.active;
-        let mut p = sc.paths.packets()[k];
+        let p = &mut sc.paths.packets_mut()[k];
         let hit = sc.hits[k];
-        let v = vertex::<W8>(ctx, &mut p, &Rays::of(packet), (hit.prim, hit.t), live);
+        let v = vertex::<W8>(ctx, p, &Rays::of(packet), (hit.prim, hit.t), live);
         let mut adds = v.adds.bitmask();
         while adds != 0 {
             let l = adds.trailing_zeros() as usize;
@@ -131,7 +131,7 @@ fn wave(ctx: Ctx, job: &TileJob, sc: &mut Scratch, out: &mut TileSamples) {
         );
         let alive = v.alive.bitmask();
         sc.next_rays.push_lanes(&v.next.packet(), alive);
-        sc.next_paths.push_lanes(&p, alive);
+        sc.next_paths.push_lanes(p, alive);
     }
 }
 
