@@ -25,7 +25,9 @@ const MAX_TRIES: usize = 64;
 /// A material as lanes read it: a kind and the parameters of that kind.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct MaterialParams {
-    kind: Kind,
+    /// The kind, and the Schlick flag of glass ([`KIND_BITS`], [`SCHLICK_BIT`]): one
+    /// integer, which a gather reads once a lane.
+    tag: i32,
     /// Albedo (diffuse, glossy), reflectance (mirror) or tint (glass).
     colour: [f32; 3],
     /// The Gaussian lobe: width σ, `1/2σ²`, `1/C(σ)` and the Rayleigh mass on [0, π].
@@ -34,7 +36,6 @@ pub struct MaterialParams {
     norm: f32,
     trunc: f32,
     ior: f32,
-    schlick: bool,
 }
 
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -46,17 +47,13 @@ enum Kind {
     Glass,
 }
 
-/// A material's kind and Schlick flag as one integer: the kind in the low bits.
+/// A material's kind and Schlick flag as one integer ([`MaterialParams`]'s `tag`): the kind
+/// in the low bits.
 const KIND_BITS: i32 = 0b11;
 const SCHLICK_BIT: i32 = 0b100;
 const _: () = assert!(Kind::Glass as i32 <= KIND_BITS);
 
 impl MaterialParams {
-    #[inline(always)]
-    fn tag(&self) -> i32 {
-        self.kind as i32 | if self.schlick { SCHLICK_BIT } else { 0 }
-    }
-
     pub fn of(m: &Material) -> MaterialParams {
         let rgb = |c: glam::Vec3| c.to_array();
         let none = MaterialParams::default();
@@ -66,7 +63,7 @@ impl MaterialParams {
                 ..none
             },
             Material::Glossy { albedo, lobe } => MaterialParams {
-                kind: Kind::Glossy,
+                tag: Kind::Glossy as i32,
                 colour: rgb(albedo),
                 sigma: lobe.sigma,
                 inv_2s2: lobe.inv_2s2(),
@@ -75,15 +72,19 @@ impl MaterialParams {
                 ..none
             },
             Material::Mirror { reflectance } => MaterialParams {
-                kind: Kind::Mirror,
+                tag: Kind::Mirror as i32,
                 colour: rgb(reflectance),
                 ..none
             },
             Material::Glass { ior, tint, fresnel } => MaterialParams {
-                kind: Kind::Glass,
+                tag: Kind::Glass as i32
+                    | if fresnel == Fresnel::Schlick {
+                        SCHLICK_BIT
+                    } else {
+                        0
+                    },
                 colour: rgb(tint),
                 ior,
-                schlick: fresnel == Fresnel::Schlick,
                 ..none
             },
         }
@@ -171,7 +172,7 @@ impl<L: Lanes> Bsdf<L> {
     pub fn gather(table: &[MaterialParams], ids: I<L>) -> Self {
         let p = |l: usize| &table[ids.lane(l) as usize];
         // Kind and Schlick flag gathered once, as one integer a lane, and tested in lanes.
-        let tag = I::<L>::from_fn(|l| p(l).tag());
+        let tag = I::<L>::from_fn(|l| p(l).tag);
         let kind = |k: Kind| (tag & I::<L>::splat(KIND_BITS)).eq(I::<L>::splat(k as i32));
         Bsdf {
             diffuse: kind(Kind::Diffuse),

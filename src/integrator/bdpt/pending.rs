@@ -21,6 +21,8 @@ pub(super) struct Sink<'a> {
     /// The filter splats spread by, over an image of this size.
     pub filter: Filter,
     pub size: (u32, u32),
+    /// Whether the filter is the default box of one pixel, whose splat is one pixel's.
+    pixel_box: bool,
     /// Splats with the sample that made them, in the order they were made (sorted by
     /// sample before they reach the tile, so that every pixel's splats come in sample
     /// order, as the reference makes them).
@@ -37,6 +39,7 @@ impl<'a> Sink<'a> {
             record: ctx.cfg.record_strategies,
             filter: ctx.filter,
             size: (cam.width, cam.height),
+            pixel_box: ctx.filter.is_pixel_box(),
             splats,
         }
     }
@@ -51,19 +54,26 @@ impl<'a> Sink<'a> {
     }
 
     /// `value` of strategy `strategy`, made by sample `slot`, onto the pixels whose filter
-    /// covers image position `at`, each weighted by the filter there.
+    /// covers image position `raster`'s lane `l`, each weighted by the filter there.
     #[inline(always)]
-    pub fn splat(&mut self, slot: u32, at: RasterPoint, value: Vec3, weight: f32, strategy: u32) {
+    pub fn splat<L: Lanes>(
+        &mut self,
+        slot: u32,
+        (raster, l): (&Raster<L>, usize),
+        value: Vec3,
+        weight: f32,
+        strategy: u32,
+    ) {
         let (filter, size) = (self.filter, self.size);
-        if filter.is_pixel_box() {
-            // The default filter covers one pixel with weight one.
-            let pixel = at.iy as u32 * size.0 + at.ix as u32;
+        if self.pixel_box {
+            let pixel = raster.iy.lane(l) as u32 * size.0 + raster.ix.lane(l) as u32;
             self.splats.push((slot, Splat { pixel, value }));
             if self.record {
                 self.keep(strategy, pixel, true, value, unweighted(value, weight));
             }
             return;
         }
+        let at = RasterPoint::lane(raster, l);
         filter.footprint((at.ix, at.iy), (at.fx, at.fy), size, |pixel, w| {
             let value = if w == 1.0 { value } else { value * w };
             self.splats.push((slot, Splat { pixel, value }));
@@ -122,7 +132,7 @@ impl<'a> Sink<'a> {
 
 /// One lane of a [`Raster`].
 #[derive(Clone, Copy, Debug)]
-pub(super) struct RasterPoint {
+struct RasterPoint {
     pub ix: i32,
     pub iy: i32,
     pub fx: f32,
@@ -228,13 +238,7 @@ impl Queue {
                 let (slot, value) = (p.slot.lane(l) as u32, vec3::<W8>(p.value, l));
                 let (weight, strategy) = (p.weight.lane(l), p.strategy.lane(l) as u32);
                 if splats {
-                    sink.splat(
-                        slot,
-                        RasterPoint::lane(&p.raster, l),
-                        value,
-                        weight,
-                        strategy,
-                    );
+                    sink.splat(slot, (&p.raster, l), value, weight, strategy);
                 } else {
                     sink.sample(slot, value, weight, strategy);
                 }

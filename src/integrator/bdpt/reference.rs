@@ -9,7 +9,7 @@ use glam::Vec3;
 use super::camera_subpath::{self, CameraVertex};
 use super::connect::{self, Contribution, strategy};
 use super::light_subpath::{self, LightStart, LightVertex};
-use super::pending::{RasterPoint, Sink};
+use super::pending::Sink;
 use super::{BdptConfig, Ctx};
 use crate::integrator::pt::SampleAt;
 use crate::integrator::{TileJob, TileSamples, strategy_index};
@@ -196,13 +196,7 @@ impl Sample<'_> {
         }
         let value = Vec3::from(c.value);
         if splat {
-            sink.splat(
-                self.at.slot,
-                RasterPoint::lane(&c.raster, 0),
-                value,
-                c.weight,
-                s,
-            );
+            sink.splat(self.at.slot, (&c.raster, 0), value, c.weight, s);
         } else {
             sink.sample(self.at.slot, value, c.weight, s);
         }
