@@ -220,6 +220,26 @@ impl<L: Lanes> Draws<L> {
         self.vertex = v;
     }
 
+    /// Makes vertex `v`'s numbers ahead of its first draw (one lane, Sobol): called once a
+    /// path goes on, so that their chain of hashes overlaps the tracing of the next ray
+    /// instead of holding up the vertex's first draw. Changes no number.
+    #[inline(always)]
+    pub fn prepare(&mut self, v: I<L>) {
+        if L::N == 1 && self.kind == SamplerKind::Sobol && v.lane(0) < VERTICES {
+            self.cache_vertex(v.lane(0));
+        }
+    }
+
+    /// Fills the one-lane cache with vertex `v`'s numbers, unless it holds them.
+    #[inline(always)]
+    fn cache_vertex(&mut self, v: i32) {
+        if self.cached != v {
+            let numbers = self.vertex_numbers(v);
+            self.cache.as_mut().copy_from_slice(&numbers);
+            self.cached = v;
+        }
+    }
+
     /// The 1-D number of `slot` in the lanes of `m` (the other lanes' are meaningless).
     #[inline(always)]
     pub fn get1(&mut self, slot: Slot, m: M<L>) -> F<L> {
@@ -277,12 +297,7 @@ impl<L: Lanes> Draws<L> {
     /// from the vertex's eight numbers, made at once ([`Draws::vertex_numbers`]).
     #[inline(always)]
     fn vertex_draw(&mut self, slot: Slot, dims: Dims) -> [F<L>; 2] {
-        let v = self.vertex.lane(0);
-        if self.cached != v {
-            let numbers = self.vertex_numbers(v);
-            self.cache.as_mut().copy_from_slice(&numbers);
-            self.cached = v;
-        }
+        self.cache_vertex(self.vertex.lane(0));
         // Lanes of VERTEX_LANES.
         let (a, b) = match slot {
             Slot::LightChoice | Slot::Camera => (0, 0),

@@ -188,6 +188,9 @@ pub(super) fn step<L: Lanes>(
         depth,
     };
     let (dir, alive) = scatter(ctx, &bsdf, (wo, s.n), Transport::Radiance, sub, go_on);
+    if alive.any() {
+        p.draws.prepare(depth);
+    }
     p.depth = depth;
     p.prev_x = s.x;
     p.prev_light = s.light;

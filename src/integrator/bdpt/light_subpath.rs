@@ -200,6 +200,9 @@ pub(super) fn step<L: Lanes>(
         depth: p.depth,
     };
     let (dir, alive) = scatter(ctx, &bsdf, (wi, s.n), Transport::Importance, sub, go_on);
+    if alive.any() {
+        p.draws.prepare(p.depth + I::<L>::splat(1));
+    }
     out.alive = alive;
     out.next = spawn::<L>(s.x, s.n, s.err, dir);
     out

@@ -179,6 +179,9 @@ pub(super) fn vertex<L: Lanes>(
     let beta = scatter(ctx.cfg, p, &bs, depth, &mut v.alive);
     p.beta = beta;
     p.depth = depth;
+    if v.alive.any() {
+        p.draws.prepare(depth);
+    }
     p.prev_pdf = bs.pdf;
     p.prev_delta = bs.delta;
     p.prev_x = s.x;
