@@ -26,8 +26,9 @@ pub enum Accel {
 }
 
 impl Accel {
-    /// Compact spheres from which [`Accel::Auto`] builds a hierarchy: below it, the flat
-    /// list is as fast or faster on every layout (`neumann bench --accel flat|bvh`,
+    /// Compact spheres from which [`Accel::Auto`] builds a hierarchy: between where it
+    /// starts to pay for coherent packets (about 55 spheres) and for random ones (about
+    /// 256), since a render traces both (`neumann bench --accel flat,bvh`,
     /// docs/results.md).
     pub const CROSSOVER: usize = 128;
 
