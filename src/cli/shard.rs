@@ -23,15 +23,12 @@ pub fn range(
     env: &dyn Fn(&str) -> Option<String>,
 ) -> Result<Option<Range<u32>>> {
     if let Some(s) = samples {
-        let (a, b) = s.split_once("..").with_context(|| {
-            format!("--samples must be A..B (sample indices A to B-1), got {s:?}")
-        })?;
-        let num = |t: &str| {
-            t.trim()
-                .parse::<u32>()
-                .with_context(|| format!("--samples must be A..B with whole numbers, got {s:?}"))
-        };
-        let (a, b) = (num(a)?, num(b)?);
+        let (a, b) = two_numbers(
+            s,
+            "..",
+            "--samples must be A..B",
+            "(sample indices A to B-1)",
+        )?;
         if a >= b || b > spp {
             bail!("--samples {a}..{b} must be a non-empty range within 0..{spp} (--spp {spp})");
         }
@@ -49,15 +46,8 @@ pub fn range(
         if shards.is_some() {
             bail!("--shards goes with --shard auto, not --shard I/N");
         }
-        let (i, n) = shard.split_once('/').with_context(|| {
-            format!("--shard must be I/N (shard I of N, from 0) or auto, got {shard:?}")
-        })?;
-        let num = |t: &str| {
-            t.trim()
-                .parse::<u32>()
-                .with_context(|| format!("--shard must be I/N with whole numbers, got {shard:?}"))
-        };
-        (num(i)?, num(n)?)
+        let what = "(shard I of N, from 0) or auto";
+        two_numbers(shard, "/", "--shard must be I/N", what)?
     };
     if n == 0 || i >= n {
         bail!("--shard {i}/{n}: shards are numbered 0 to N-1, N at least 1");
@@ -66,6 +56,20 @@ pub fn range(
         bail!("--shard {i}/{n}: {n} shards of {spp} samples per pixel would leave some empty");
     }
     Ok(Some(nth(i, n, spp)))
+}
+
+/// The two whole numbers of `text` on either side of `sep`; errors start with `form` (what
+/// the flag must look like), the first one naming what the numbers mean.
+fn two_numbers(text: &str, sep: &str, form: &str, meaning: &str) -> Result<(u32, u32)> {
+    let (a, b) = text
+        .split_once(sep)
+        .with_context(|| format!("{form} {meaning}, got {text:?}"))?;
+    let num = |t: &str| {
+        t.trim()
+            .parse::<u32>()
+            .with_context(|| format!("{form} with whole numbers, got {text:?}"))
+    };
+    Ok((num(a)?, num(b)?))
 }
 
 /// (I, N) from the scheduler's environment.
