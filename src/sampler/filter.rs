@@ -126,10 +126,6 @@ impl Filter {
         (width, height): (u32, u32),
         mut each: impl FnMut(u32, f32),
     ) {
-        if self.is_pixel_box() {
-            each(iy as u32 * width + ix as u32, 1.0);
-            return;
-        }
         let reach = self.radius.ceil() as i32 + 1;
         let axis = |i: i32, f: f32, n: u32| {
             let lo = (i - reach).max(0);

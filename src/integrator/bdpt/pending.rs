@@ -66,6 +66,7 @@ impl<'a> Sink<'a> {
     ) {
         let (filter, size) = (self.filter, self.size);
         if self.pixel_box {
+            // The box's footprint is the one pixel, at weight 1: read it without the loop.
             let pixel = raster.iy.lane(l) as u32 * size.0 + raster.ix.lane(l) as u32;
             self.splats.push((slot, Splat { pixel, value }));
             if self.record {
