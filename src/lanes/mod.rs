@@ -42,9 +42,6 @@ pub trait Lanes: Copy + Default + Send + Sync + 'static {
     type MD: Mask;
     /// 64-bit words for the random streams.
     type W: rng::Word<F = Self::F>;
-    /// Room for eight numbers at width one (the Sobol sampler's numbers of a vertex, made
-    /// at once), none at width eight.
-    type Cache: Copy + Default + std::fmt::Debug + Send + Sync + AsRef<[f32]> + AsMut<[f32]>;
 
     fn widen(x: Self::F) -> Self::D;
     /// Rounds to nearest f32, lane by lane.
@@ -69,7 +66,6 @@ impl Lanes for W1 {
     type M = bool;
     type MD = bool;
     type W = u64;
-    type Cache = [f32; 8];
 
     #[inline(always)]
     fn widen(x: f32) -> f64 {
@@ -100,7 +96,6 @@ impl Lanes for W8 {
     type M = f32x8;
     type MD = F64x8;
     type W = rng::Word8;
-    type Cache = [f32; 0];
 
     #[inline(always)]
     fn widen(x: f32x8) -> F64x8 {

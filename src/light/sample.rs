@@ -11,6 +11,7 @@ use crate::lanes::{
     D, F, I, Int, Lanes, M, Mask, Real, V, V3, VD, lanes, lanes64, math, narrow3, widen3,
 };
 use crate::offset::{PointErrs, bound};
+use crate::sampler::{Draws, Slot};
 use crate::warp::one_minus_cos_cone;
 
 /// A sampled point on each lane's light.
@@ -75,6 +76,18 @@ impl Lights {
     #[inline(always)]
     pub fn point_errs<L: Lanes>(&self, j: I<L>, y: V<L>) -> F<L> {
         bound::<L>(&PointErrs::gather(|l| &self.get(j.lane(l) as usize).err), y)
+    }
+
+    /// A light for each lane of `m`, chosen with the number of the vertex's light-choice
+    /// slot ([`Lights::choose`]). With one light the number is not read, so it is not
+    /// made either ([`Draws::skip1`]).
+    #[inline(always)]
+    pub fn pick<L: Lanes>(&self, draws: &mut Draws<L>, m: M<L>) -> I<L> {
+        if self.list.len() == 1 {
+            draws.skip1(m);
+            return I::<L>::splat(0);
+        }
+        self.choose::<L>(draws.get1(Slot::LightChoice, m))
     }
 
     /// A light for each lane, with probability `pmf`, exactly for `u` a multiple of 2⁻²⁴ in

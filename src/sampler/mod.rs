@@ -152,24 +152,33 @@ pub struct Draws<L: Lanes> {
     pub(crate) key: I<L>,
     pub(crate) index: I<L>,
     pub(crate) vertex: I<L>,
-    /// One lane only: the Sobol numbers of vertex `cached`, made eight at a time (see
-    /// [`Draws::vertex_numbers`]).
-    cache: L::Cache,
+    /// Sobol numbers made ahead of their draws. At width one: every number of vertex
+    /// `cached` (see [`Draws::vertex_numbers`]), first components then second ones. At
+    /// width eight: the pair of slot `kept`, one lane each (see [`Draws::get2_then`]).
+    cache: [f32; 16],
     cached: i32,
+    kept: Option<Slot>,
 }
 
-/// Where each number of a vertex's budget sits among the eight made at once: its
-/// dimension's offset in the vertex and its component.
-const VERTEX_LANES: [(u32, u32); 8] = [
-    (0, 0),
-    (1, 0),
-    (1, 1),
-    (3, 0),
-    (4, 0),
-    (4, 1),
-    (6, 0),
-    (6, 0),
-];
+/// The dimensions a one-lane sample makes at once for a vertex, one lane each: the
+/// vertex's five slots (by their offset in the vertex), then, for vertex 0 only, the
+/// camera's pair (dimension 0), drawn just before it; the last two lanes repeat the first.
+const VERTEX_DIMS: [u32; 8] = [0, 1, 3, 4, 6, CAMERA_LANE_DIM, 0, 0];
+
+/// [`VERTEX_DIMS`]' stand-in for the camera's lane (its dimension is absolute).
+const CAMERA_LANE_DIM: u32 = u32::MAX;
+
+/// The lane of [`VERTEX_DIMS`] that makes `slot`'s numbers.
+const fn vertex_lane(slot: Slot) -> usize {
+    match slot {
+        Slot::LightChoice => 0,
+        Slot::LightPoint => 1,
+        Slot::BsdfLobe => 2,
+        Slot::BsdfDir => 3,
+        Slot::Roulette => 4,
+        Slot::Camera => 5,
+    }
+}
 
 impl<L: Lanes> Draws<L> {
     /// The draws of sample `index` of pixel `pixel`, `at(l)` in lane `l`, starting at the
@@ -199,8 +208,9 @@ impl<L: Lanes> Draws<L> {
             key,
             index,
             vertex: I::<L>::splat(-1),
-            cache: L::Cache::default(),
+            cache: [0.0; 16],
             cached: i32::MIN,
+            kept: None,
         }
     }
 
@@ -218,6 +228,14 @@ impl<L: Lanes> Draws<L> {
     #[inline(always)]
     pub fn set_vertex(&mut self, v: I<L>) {
         self.vertex = v;
+        self.kept = None;
+    }
+
+    /// Drops the pair kept for a later draw ([`Draws::get2_then`]), which lanes moved
+    /// from other packets do not share.
+    #[inline(always)]
+    pub(crate) fn forget_kept(&mut self) {
+        self.kept = None;
     }
 
     /// Makes vertex `v`'s numbers ahead of its first draw (one lane, Sobol): called once a
@@ -235,7 +253,7 @@ impl<L: Lanes> Draws<L> {
     fn cache_vertex(&mut self, v: i32) {
         if self.cached != v {
             let numbers = self.vertex_numbers(v);
-            self.cache.as_mut().copy_from_slice(&numbers);
+            self.cache = numbers;
             self.cached = v;
         }
     }
@@ -265,6 +283,22 @@ impl<L: Lanes> Draws<L> {
         (self.get2(pair, m), b)
     }
 
+    /// Passes over a vertex's 1-D number that would not be read, in the lanes of `m`: the
+    /// numbers of the budget are addressed by slot, so within it the samplers make none
+    /// (no other number moves). Numbers from the stream are drawn all the same (every one
+    /// for the independent sampler, those past the budget for the others), so that the
+    /// stream's later numbers stay where they were.
+    #[inline(always)]
+    pub fn skip1(&mut self, m: M<L>) {
+        let from_stream = match self.kind {
+            SamplerKind::Independent => m,
+            _ => m & !self.vertex.lt(I::<L>::splat(VERTICES)),
+        };
+        if from_stream.any() {
+            self.rng.f32_in(from_stream);
+        }
+    }
+
     /// An independent number, outside the budget.
     #[inline(always)]
     pub fn extra(&mut self, m: M<L>) -> F<L> {
@@ -283,32 +317,32 @@ impl<L: Lanes> Draws<L> {
             };
             return [a, b];
         }
-        if L::N == 1
-            && self.kind == SamplerKind::Sobol
-            && slot != Slot::Camera
-            && self.vertex.lane(0) < VERTICES
-        {
-            return self.vertex_draw(slot, dims);
+        if L::N == 1 && self.kind == SamplerKind::Sobol {
+            // The camera's pair is made with vertex 0's numbers.
+            let v = if slot == Slot::Camera {
+                0
+            } else {
+                self.vertex.lane(0)
+            };
+            if v < VERTICES {
+                return self.vertex_draw(v, slot, dims);
+            }
         }
         self.draw_sampled(slot, dims, m)
     }
 
-    /// A one-lane sample's Sobol numbers of `slot` at its vertex (within the budget),
-    /// from the vertex's eight numbers, made at once ([`Draws::vertex_numbers`]).
+    /// A one-lane sample's Sobol numbers of `slot` at vertex `v` (within the budget), from
+    /// the vertex's numbers, made at once ([`Draws::vertex_numbers`]).
     #[inline(always)]
-    fn vertex_draw(&mut self, slot: Slot, dims: Dims) -> [F<L>; 2] {
-        self.cache_vertex(self.vertex.lane(0));
-        // Lanes of VERTEX_LANES.
-        let (a, b) = match slot {
-            Slot::LightChoice | Slot::Camera => (0, 0),
-            Slot::LightPoint => (1, 2),
-            Slot::BsdfLobe => (3, 3),
-            Slot::BsdfDir => (4, 5),
-            Slot::Roulette => (6, 6),
+    fn vertex_draw(&mut self, v: i32, slot: Slot, dims: Dims) -> [F<L>; 2] {
+        self.cache_vertex(v);
+        let l = vertex_lane(slot);
+        let second = if dims == Dims::Both {
+            self.cache[8 + l]
+        } else {
+            0.0
         };
-        let cache = self.cache.as_ref();
-        let second = if dims == Dims::Both { cache[b] } else { 0.0 };
-        [F::<L>::splat(cache[a]), F::<L>::splat(second)]
+        [F::<L>::splat(self.cache[l]), F::<L>::splat(second)]
     }
 
     /// [`Draws::draw`] for the stratified and Sobol samplers: out of line, so that the
@@ -318,7 +352,6 @@ impl<L: Lanes> Draws<L> {
     fn draw_sampled(&mut self, slot: Slot, dims: Dims, m: M<L>) -> [F<L>; 2] {
         let zero = F::<L>::zero();
         let both = dims == Dims::Both;
-        let (offset, pair) = slot.offset();
         let within = if slot == Slot::Camera {
             m
         } else {
@@ -335,57 +368,101 @@ impl<L: Lanes> Draws<L> {
         if !within.any() {
             return u;
         }
-        let dim = match slot {
-            Slot::Camera => I::<L>::splat(0),
-            _ => self
-                .vertex
-                .wrapping_mul(I::<L>::splat(PER_VERTEX as i32))
-                .wrapping_add(I::<L>::splat((CAMERA_DIMS + offset) as i32)),
-        };
         let v = match self.kind {
-            SamplerKind::Sobol => {
-                let seed = sobol::seed::<L>(self.key, dim);
-                sobol::sample::<L>(self.index, seed, dims).map(sobol::unit::<L>)
+            SamplerKind::Sobol if self.kept == Some(slot) => {
+                self.kept = None;
+                [0, 1].map(|c| F::<L>::from_fn(|l| self.cache[8 * c + l]))
             }
-            _ => {
-                let v: [[f32; 2]; 8] = std::array::from_fn(|l| {
-                    if l >= L::N || !within.is_set(l) {
-                        return [0.0; 2];
-                    }
-                    let at = Point {
-                        key: self.key.lane(l) as u32,
-                        index: self.index.lane(l) as u32,
-                        dim: dim.lane(l) as u32,
-                        pair,
-                    };
-                    stratified::value(&at, self.strata, dims == Dims::Both)
-                });
-                [0, 1].map(|c| F::<L>::from_fn(|l| v[l][c]))
-            }
+            SamplerKind::Sobol => self.sobol(slot, dims),
+            _ => self.stratified(slot, dims, within),
         };
         [
             F::<L>::select(within, v[0], u[0]),
             F::<L>::select(within, v[1], u[1]),
         ]
     }
+
+    /// The 2-D pair of `slot` in the lanes of `m`, with `later`'s pair (a slot of the same
+    /// vertex, drawn next) made alongside it and kept for its draw: at width eight, the
+    /// Sobol sampler's two chains of multiplies then overlap instead of each holding up
+    /// the shading that reads it. Changes no number.
+    #[inline(always)]
+    pub fn get2_then(&mut self, slot: Slot, later: Slot, m: M<L>) -> [F<L>; 2] {
+        if L::N > 1 && self.kind == SamplerKind::Sobol {
+            return self.draw_keeping(slot, later, m);
+        }
+        self.get2(slot, m)
+    }
+
+    /// [`Draws::get2_then`] for the Sobol sampler at width eight.
+    #[inline(never)]
+    fn draw_keeping(&mut self, slot: Slot, later: Slot, m: M<L>) -> [F<L>; 2] {
+        let ahead = self.sobol(later, Dims::Both);
+        for (c, v) in ahead.iter().enumerate() {
+            for l in 0..L::N {
+                self.cache[8 * c + l] = v.lane(l);
+            }
+        }
+        let now = self.draw_sampled(slot, Dims::Both, m);
+        self.kept = Some(later);
+        now
+    }
+
+    /// The dimension of `slot` at each lane's vertex (the camera's: 0).
+    #[inline(always)]
+    fn dim(&self, slot: Slot) -> I<L> {
+        match slot {
+            Slot::Camera => I::<L>::splat(0),
+            _ => self
+                .vertex
+                .wrapping_mul(I::<L>::splat(PER_VERTEX as i32))
+                .wrapping_add(I::<L>::splat((CAMERA_DIMS + slot.offset().0) as i32)),
+        }
+    }
+
+    /// The Sobol numbers of `slot` in every lane (meaningless in lanes past the budget).
+    #[inline(always)]
+    fn sobol(&self, slot: Slot, dims: Dims) -> [F<L>; 2] {
+        let seed = sobol::seed::<L>(self.key, self.dim(slot));
+        sobol::sample::<L>(self.index, seed, dims).map(sobol::unit::<L>)
+    }
+
+    /// The stratified numbers of `slot` in the lanes of `within` (zero in the others).
+    fn stratified(&self, slot: Slot, dims: Dims, within: M<L>) -> [F<L>; 2] {
+        let dim = self.dim(slot);
+        let v: [[f32; 2]; 8] = std::array::from_fn(|l| {
+            if l >= L::N || !within.is_set(l) {
+                return [0.0; 2];
+            }
+            let at = Point {
+                key: self.key.lane(l) as u32,
+                index: self.index.lane(l) as u32,
+                dim: dim.lane(l) as u32,
+                pair: slot.offset().1,
+            };
+            stratified::value(&at, self.strata, dims == Dims::Both)
+        });
+        [0, 1].map(|c| F::<L>::from_fn(|l| v[l][c]))
+    }
 }
 
 impl<L: Lanes> Draws<L> {
-    /// The Sobol numbers of vertex `v` of a one-lane sample, eight at a time
-    /// ([`VERTEX_LANES`]): at width one each number is a chain of dependent multiplies,
-    /// which eight lanes of one sample's dimensions run side by side. Each is bit for bit
-    /// the number the lanes of eight samples make one at a time.
-    fn vertex_numbers(&self, v: i32) -> [f32; 8] {
+    /// The Sobol numbers of vertex `v` of a one-lane sample, made eight lanes at a time
+    /// ([`VERTEX_DIMS`]): the first components, then the second ones. At width one each
+    /// number is a chain of dependent multiplies, which eight lanes of one sample's
+    /// dimensions run side by side. Each is bit for bit the number the lanes of eight
+    /// samples make one at a time.
+    fn vertex_numbers(&self, v: i32) -> [f32; 16] {
         use crate::lanes::W8;
         let base = CAMERA_DIMS as i32 + v * PER_VERTEX as i32;
-        let dim = I::<W8>::from_fn(|l| base + VERTEX_LANES[l].0 as i32);
+        let dim = I::<W8>::from_fn(|l| match VERTEX_DIMS[l] {
+            CAMERA_LANE_DIM => 0,
+            offset => base + offset as i32,
+        });
         let seed = sobol::seed::<W8>(I::<W8>::splat(self.key.lane(0)), dim);
         let [a, b] = sobol::sample::<W8>(I::<W8>::splat(self.index.lane(0)), seed, Dims::Both)
             .map(sobol::unit::<W8>);
-        std::array::from_fn(|l| match VERTEX_LANES[l].1 {
-            0 => a.lane(l),
-            _ => b.lane(l),
-        })
+        std::array::from_fn(|k| if k < 8 { a.lane(k) } else { b.lane(k - 8) })
     }
 }
 

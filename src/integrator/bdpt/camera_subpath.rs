@@ -141,8 +141,8 @@ pub(super) fn step<L: Lanes>(
     };
     let (mut nee_light, mut nee_u) = (I::<L>::splat(0), [F::<L>::zero(); 2]);
     if drew.any() {
-        nee_light = lights.choose::<L>(p.draws.get1(Slot::LightChoice, drew));
-        nee_u = p.draws.get2(Slot::LightPoint, drew);
+        nee_light = lights.pick::<L>(&mut p.draws, drew);
+        nee_u = p.draws.get2_then(Slot::LightPoint, Slot::BsdfDir, drew);
     }
     let wo = -ray.d;
     let cos_in = wo.dot(s.n).abs();

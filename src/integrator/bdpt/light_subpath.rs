@@ -76,7 +76,7 @@ pub(super) fn start<L: Lanes>(
     });
     draws.set_vertex(I::<L>::splat(0));
     let all = M::<L>::from_bool(true);
-    let j = lights.choose::<L>(draws.get1(Slot::LightChoice, all));
+    let j = lights.pick::<L>(&mut draws, all);
     let light = |l: usize| lights.get(j.lane(l) as usize);
     let ns = uniform_sphere::<L>(draws.get2(Slot::LightPoint, all));
     let c = crate::lanes::VD::<L>::new(

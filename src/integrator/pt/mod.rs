@@ -221,8 +221,8 @@ fn next_event<L: Lanes>(
     v: &mut Vertex<L>,
 ) {
     let lights = ctx.scene.lights();
-    let j = lights.choose::<L>(p.draws.get1(Slot::LightChoice, m));
-    let u = p.draws.get2(Slot::LightPoint, m);
+    let j = lights.pick::<L>(&mut p.draws, m);
+    let u = p.draws.get2_then(Slot::LightPoint, Slot::BsdfDir, m);
     let m = m & !s.light.eq(j);
     if !m.any() {
         return;
