@@ -150,10 +150,14 @@ impl Word for Word8 {
 
     #[inline(always)]
     fn from_fn(mut f: impl FnMut(usize) -> u64) -> Word8 {
-        let w: [u64; 8] = std::array::from_fn(&mut f);
+        let (mut lo, mut hi) = ([0u32; 8], [0u32; 8]);
+        for l in 0..8 {
+            let x = f(l);
+            (lo[l], hi[l]) = (x as u32, (x >> 32) as u32);
+        }
         Word8 {
-            lo: u32x8::new(w.map(|x| x as u32)),
-            hi: u32x8::new(w.map(|x| (x >> 32) as u32)),
+            lo: u32x8::new(lo),
+            hi: u32x8::new(hi),
         }
     }
 
@@ -202,9 +206,17 @@ impl<L: Lanes> LaneRng<L> {
     /// Lane `l` takes the stream of state `state(l)`.
     #[inline(always)]
     pub fn from_fn(mut state: impl FnMut(usize) -> [u64; 4]) -> Self {
-        let s: [[u64; 4]; 8] = std::array::from_fn(|l| if l < L::N { state(l) } else { [0; 4] });
+        // Plain loops rather than `array::from_fn`: this runs once a sample, inside
+        // integrator loops too large for the compiler to inline `from_fn`'s closures into.
+        let mut s = [[0u64; 8]; 4];
+        for l in 0..L::N {
+            for (word, x) in s.iter_mut().zip(state(l)) {
+                word[l] = x;
+            }
+        }
+        let word = |k: usize| L::W::from_fn(|l| s[k][l]);
         LaneRng {
-            s: std::array::from_fn(|k| L::W::from_fn(|l| s[l][k])),
+            s: [word(0), word(1), word(2), word(3)],
         }
     }
 
