@@ -11,13 +11,9 @@
 //! ray by `PAD·|o - m|`, since `|o - c| <= |o - m| + |c - m|`. The padding also covers the
 //! slab test's own rounding. Box planes are rounded outwards to f32.
 //!
-//! The one-box tests subtract before they multiply (`(plane - o)·(1/d)`), so that a
-//! direction component of zero gives `±inf`, never `0·inf`, except for a ray lying exactly
-//! in a padded plane, which is outside the box it pads, where either answer is safe. The
-//! one-ray eight-box test, the walks' hot step, takes the fused form `plane·(1/d) - o/d`
-//! instead: its extra rounding (of `o/d`, relative to `|o - m|`) is far inside the per-ray
-//! padding, and where a zero component makes it `inf - inf` the NaN is dropped by the
-//! min and max, so that axis culls nothing: a box may be entered needlessly, never missed.
+//! The slab test subtracts before it multiplies (`(plane - o)·(1/d)`), so that a direction
+//! component of zero gives `±inf`, never `0·inf`, except for a ray lying exactly in a
+//! padded plane, which is outside the box it pads, where either answer is safe.
 
 use glam::Vec3;
 use wide::f32x8;
@@ -81,9 +77,6 @@ pub(crate) struct RayBox {
     far: [usize; 3],
     o_near: [f32; 3],
     o_far: [f32; 3],
-    /// The padded origins times `inv`, for the eight-box test's fused form.
-    o_inv_near: [f32; 3],
-    o_inv_far: [f32; 3],
     tmin: f32,
 }
 
@@ -112,8 +105,6 @@ impl RayBox {
             far,
             o_near,
             o_far,
-            o_inv_near: std::array::from_fn(|a| o_near[a] * inv[a]),
-            o_inv_far: std::array::from_fn(|a| o_far[a] * inv[a]),
             tmin: ray.tmin,
         }
     }
@@ -143,10 +134,8 @@ impl RayBox {
         let (mut tn, mut tf) = (s(self.tmin), s(tmax));
         for a in 0..3 {
             let inv = s(self.inv[a]);
-            let t0 = node.planes[self.near[a]].mul_sub(inv, s(self.o_inv_near[a]));
-            let t1 = node.planes[self.far[a]].mul_sub(inv, s(self.o_inv_far[a]));
-            // A NaN distance (inf - inf, for a direction component of zero) takes the
-            // other operand: that axis then culls nothing.
+            let t0 = (node.planes[self.near[a]] - s(self.o_near[a])) * inv;
+            let t1 = (node.planes[self.far[a]] - s(self.o_far[a])) * inv;
             tn = t0.fast_max(tn);
             tf = t1.fast_min(tf);
         }

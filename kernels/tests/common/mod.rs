@@ -160,13 +160,15 @@ pub fn random_ray(g: &mut Gen, geo: &Geometry, offset: Vec3, half: f32) -> Ray {
         9 => o[g.below(3)] = f32::NAN,
         // Not unit length.
         10 => d *= g.log(1e-3, 1e3),
-        // Parallel to one or two axes: direction components of exactly ±0, whose slab
-        // distances are infinite (or, in a fused slab test, NaN).
+        // Parallel, or all but parallel, to one or two axes: direction components of
+        // exactly ±0, whose slab distances are infinite, or so tiny that `o / d`
+        // overflows while `1 / d` does not.
         11 => {
             let k = g.below(3);
-            d[k] = g.pick(&[0.0, -0.0]);
+            let tiny = [0.0, -0.0, 1e-38, -1e-37, 3e-36];
+            d[k] = g.pick(&tiny);
             if g.chance(0.5) {
-                d[(k + 1) % 3] = g.pick(&[0.0, -0.0]);
+                d[(k + 1) % 3] = g.pick(&tiny);
             }
             d = d.normalize();
         }
