@@ -161,8 +161,9 @@ pub struct Draws<L: Lanes> {
 }
 
 /// The dimensions a one-lane sample makes at once for a vertex, one lane each: the
-/// vertex's five slots (by their offset in the vertex), then, for vertex 0 only, the
-/// camera's pair (dimension 0), drawn just before it; the last two lanes repeat the first.
+/// vertex's five slots (by their offset in the vertex), then the camera's pair
+/// (dimension 0, read only from vertex 0's batch, just before that vertex); the last two
+/// lanes repeat the first.
 const VERTEX_DIMS: [u32; 8] = [0, 1, 3, 4, 6, CAMERA_LANE_DIM, 0, 0];
 
 /// [`VERTEX_DIMS`]' stand-in for the camera's lane (its dimension is absolute).
@@ -382,8 +383,8 @@ impl<L: Lanes> Draws<L> {
         ]
     }
 
-    /// The 2-D pair of `slot` in the lanes of `m`, with `later`'s pair (a slot of the same
-    /// vertex, drawn next) made alongside it and kept for its draw: at width eight, the
+    /// The 2-D pair of `slot` in the lanes of `m`, with `later`'s pair (another slot of
+    /// the same vertex, drawn later) made alongside it and kept for its draw: at width eight, the
     /// Sobol sampler's two chains of multiplies then overlap instead of each holding up
     /// the shading that reads it. Changes no number.
     #[inline(always)]
@@ -397,6 +398,8 @@ impl<L: Lanes> Draws<L> {
     /// [`Draws::get2_then`] for the Sobol sampler at width eight.
     #[inline(never)]
     fn draw_keeping(&mut self, slot: Slot, later: Slot, m: M<L>) -> [F<L>; 2] {
+        debug_assert!(slot != later);
+        self.kept = None;
         let ahead = self.sobol(later, Dims::Both);
         for (c, v) in ahead.iter().enumerate() {
             for l in 0..L::N {
