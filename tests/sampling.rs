@@ -389,11 +389,17 @@ fn glossy_lobe_conserves_energy_and_is_reciprocal() {
 
 #[test]
 fn sphere_light_sampling_fits_from_outside_and_inside() {
+    let smallpt = DVec3::new(50.0, 681.33, 81.6);
     for (c, r, x) in [
         (DVec3::new(0.0, 3.0, 0.0), 1.0, Vec3::ZERO),
         (DVec3::new(0.0, 3.0, 0.0), 0.01, Vec3::ZERO),
         (DVec3::new(1.0, 0.5, 0.0), 1.2, Vec3::new(1.1, 1.6, 0.0)), // x just outside
         (DVec3::new(0.0, 0.0, 0.0), 2.0, Vec3::new(0.3, -0.5, 0.8)), // x inside
+        // smallpt's light (radius 600) from the ceiling just outside its cap, 0.015 away,
+        // and from the middle of the room; a radius-1e-3 light 100 away.
+        (smallpt, 600.0, Vec3::new(68.5, 81.6, 81.6)),
+        (smallpt, 600.0, Vec3::new(30.0, 40.0, 60.0)),
+        (DVec3::new(0.0, 100.0, 0.0), 1e-3, Vec3::new(0.0, 0.0, 0.0)),
     ] {
         let lights = Lights::new(&[LightDesc::new(0, c, r, Vec3::ONE)], 1);
         let axis = (c - x.as_dvec3()).normalize_or(DVec3::Y).as_vec3();
