@@ -93,11 +93,9 @@ where
         .axis_desc_style(("sans-serif", 16))
         .y_label_formatter(&|v| format!("{v:.0e}"))
         .x_label_formatter(&|v| {
-            if *v >= 1.0 {
-                format!("{v:.0}")
-            } else {
-                format!("{v:.2}")
-            }
+            // As many decimals as the tick's first digit needs (0.001, not 0.00).
+            let decimals = (-v.log10() - 1e-9).ceil().max(0.0) as usize;
+            format!("{v:.decimals$}")
         })
         .draw()
         .map_err(|e| anyhow!("{e}"))?;
