@@ -92,11 +92,7 @@ where
         .label_style(("sans-serif", 14))
         .axis_desc_style(("sans-serif", 16))
         .y_label_formatter(&|v| format!("{v:.0e}"))
-        .x_label_formatter(&|v| {
-            // As many decimals as the tick's first digit needs (0.001, not 0.00).
-            let decimals = (-v.log10() - 1e-9).ceil().max(0.0) as usize;
-            format!("{v:.decimals$}")
-        })
+        .x_label_formatter(&|v| tick_label(*v))
         .draw()
         .map_err(|e| anyhow!("{e}"))?;
     if let Some((slope, gx, gy, name)) = c.guide {
@@ -155,6 +151,13 @@ where
         .map_err(|e| anyhow!("{e}"))?;
     root.present().map_err(|e| anyhow!("{e}"))?;
     Ok(())
+}
+
+/// A log axis's tick as a decimal with as many places as its first digit needs (0.001,
+/// not 0.00; 100, not 100.0).
+fn tick_label(v: f64) -> String {
+    let decimals = (-v.log10() - 1e-9).ceil().max(0.0) as usize;
+    format!("{v:.decimals$}")
 }
 
 /// Writes a log–log chart as SVG and PNG (800 × 540).
@@ -246,4 +249,28 @@ pub fn heatmap(path: &Path, values: &[f32], w: u32, h: u32, title: &str) -> Resu
         root.present().map_err(|e| anyhow!("{e}"))?;
     }
     write_png(path, buf, size)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::tick_label;
+
+    #[test]
+    fn tick_labels_keep_the_first_digit() {
+        for (v, want) in [
+            (0.001, "0.001"),
+            (0.002, "0.002"),
+            (0.01, "0.01"),
+            (0.1, "0.1"),
+            (0.5, "0.5"),
+            (1.0, "1"),
+            (20.0, "20"),
+            (1000.0, "1000"),
+        ] {
+            assert_eq!(tick_label(v), want);
+        }
+        // A power of ten that rounding left just below or above itself.
+        assert_eq!(tick_label(0.001 * (1.0 - 1e-15)), "0.001");
+        assert_eq!(tick_label(0.001 * (1.0 + 1e-15)), "0.001");
+    }
 }
