@@ -1,8 +1,8 @@
 //! Choosing and sampling sphere lights in lanes, and the density of a sample: in f64
 //! throughout, since from a point a hair outside a large light (smallpt's radius-600 light
-//! seen from the ceiling 0.015 beside it) the f32 construction puts the sampled point far
-//! off the sampled direction (`tests/sampling.rs` holds that case; a radius-1e-3 light 100
-//! away is accurate either way). The divisions and square roots of a sample form one
+//! seen from the ceiling 0.015 beside it) the same construction in f32 would put the point
+//! far off the sampled direction (`tests/sampling.rs` holds that case; a radius-1e-3 light
+//! 100 away is accurate either way). The divisions and square roots of a sample form one
 //! dependent chain, so the construction keeps it short: squared distances where they do,
 //! and the direction taken from the sampled cone angle rather than by normalising the
 //! point's offset.
