@@ -384,9 +384,9 @@ impl<L: Lanes> Draws<L> {
     }
 
     /// The 2-D pair of `slot` in the lanes of `m`, with `later`'s pair (another slot of
-    /// the same vertex, drawn later) made alongside it and kept for its draw: at width eight, the
-    /// Sobol sampler's two chains of multiplies then overlap instead of each holding up
-    /// the shading that reads it. Changes no number.
+    /// the same vertex, drawn later) made alongside it and kept for its draw: at width
+    /// eight, the Sobol sampler's two chains of multiplies then overlap instead of each
+    /// holding up the shading that reads it. Changes no number.
     #[inline(always)]
     pub fn get2_then(&mut self, slot: Slot, later: Slot, m: M<L>) -> [F<L>; 2] {
         if L::N > 1 && self.kind == SamplerKind::Sobol {
