@@ -270,14 +270,19 @@ impl Appender {
     pub fn append(&self, cur: &mut f32x8, next: &mut f32x8, v: f32x8) {
         use wide::bytemuck::cast;
         let moved: f32x8 = cast(cast::<f32x8, u32x8>(v).shuffle(self.idx));
-        *cur = self.cur.select(moved, *cur);
+        // The field's old lanes pass through `black_box`, so that the compiler cannot fuse
+        // load, blend and store into a masked store (`vmaskmovps`): AMD cores before Zen 4
+        // run that as microcode, far slower than a blend and a whole store (the packet
+        // path tracer is 1.2× faster on Zen 3 without it).
+        *cur = self.cur.select(moved, std::hint::black_box(*cur));
         *next = moved;
     }
 
-    /// Sets the appended lanes of an `active` mask field.
+    /// Sets the appended lanes of an `active` mask field (through `black_box`, as in
+    /// [`Appender::append`]: an or of a mask into memory is a masked store too).
     #[inline]
     pub fn append_mask(&self, cur: &mut f32x8, next: &mut f32x8) {
-        *cur |= self.cur;
+        *cur = std::hint::black_box(*cur) | self.cur;
         *next = self.next;
     }
 }
