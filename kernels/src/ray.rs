@@ -271,9 +271,9 @@ impl Appender {
         use wide::bytemuck::cast;
         let moved: f32x8 = cast(cast::<f32x8, u32x8>(v).shuffle(self.idx));
         // The field's old lanes pass through `black_box`, so that the compiler cannot fuse
-        // load, blend and store into a masked store (`vmaskmovps`): AMD cores before Zen 4
-        // run that as microcode, far slower than a blend and a whole store (the packet
-        // path tracer is 1.2× faster on Zen 3 without it).
+        // load, blend and store into a masked store (`vmaskmovps`), which Zen 3 executes
+        // far slower than a blend and a whole store (the packet path tracer runs 1.2× as
+        // fast there without it).
         *cur = self.cur.select(moved, std::hint::black_box(*cur));
         *next = moved;
     }
