@@ -430,9 +430,21 @@ impl<L: Lanes> Draws<L> {
         sobol::sample::<L>(self.index, seed, dims).map(sobol::unit::<L>)
     }
 
-    /// The stratified numbers of `slot` in the lanes of `within` (zero in the others).
+    /// The stratified numbers of `slot` in the lanes of `within` (meaningless in the
+    /// others): in lanes, unless a lane's sample starts a later set of strata.
     fn stratified(&self, slot: Slot, dims: Dims, within: M<L>) -> [F<L>; 2] {
         let dim = self.dim(slot);
+        let n = self.strata.n;
+        let first_set = (0..L::N).all(|l| !within.is_set(l) || (self.index.lane(l) as u32) < n);
+        if first_set && stratified::lanes_cover(self.strata) {
+            let at = stratified::LanePoint {
+                key: self.key,
+                index: self.index,
+                dim,
+                pair: slot.offset().1,
+            };
+            return stratified::values::<L>(at, self.strata, dims == Dims::Both, within);
+        }
         let v: [[f32; 2]; 8] = std::array::from_fn(|l| {
             if l >= L::N || !within.is_set(l) {
                 return [0.0; 2];

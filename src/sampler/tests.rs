@@ -257,6 +257,59 @@ fn strata_permutations_are_permutations() {
     }
 }
 
+/// The stratified numbers made in lanes are, lane for lane and bit for bit, those of the
+/// one-number construction, at both widths: for 1-D numbers and pairs, square, oblong and
+/// prime strata counts, eight samples at a time with some lanes masked off.
+#[test]
+fn stratified_lanes_are_the_scalar_numbers() {
+    use crate::lanes::W8;
+    use stratified::{LanePoint, values};
+    let mut rng = crate::lanes::rng::LaneRng::<W1>::from_fn(|_| crate::lanes::rng::seeded_state(9));
+    for n in [1u32, 2, 7, 12, 64, 97, 1000, 4096, 65_537] {
+        let s = Strata::new(n);
+        for round in 0..64 {
+            let key: [u32; 8] = std::array::from_fn(|_| (rng.f32_in(true) * 16_777_216.0) as u32);
+            let index: [u32; 8] =
+                std::array::from_fn(|_| ((rng.f32_in(true) * n as f32) as u32).min(n - 1));
+            let dim = (round % 40) as u32;
+            let on = 0xff_u32 ^ (1 << (round % 8));
+            for (pair, both) in [(false, false), (true, false), (true, true)] {
+                let at = LanePoint::<W8> {
+                    key: I::<W8>::from_fn(|l| key[l] as i32),
+                    index: I::<W8>::from_fn(|l| index[l] as i32),
+                    dim: I::<W8>::splat(dim as i32),
+                    pair,
+                };
+                let lanes = values::<W8>(at, s, both, M::<W8>::from_bitmask(on));
+                for l in (0..8).filter(|&l| on & 1 << l != 0) {
+                    let p = Point {
+                        key: key[l],
+                        index: index[l],
+                        dim,
+                        pair,
+                    };
+                    let want = stratified::value(&p, s, both);
+                    let one = LanePoint::<W1> {
+                        key: key[l] as i32,
+                        index: index[l] as i32,
+                        dim: dim as i32,
+                        pair,
+                    };
+                    let w1 = values::<W1>(one, s, both, true);
+                    for c in 0..2 {
+                        assert_eq!(
+                            lanes[c].lane(l).to_bits(),
+                            want[c].to_bits(),
+                            "n {n} lane {l}"
+                        );
+                        assert_eq!(w1[c].to_bits(), want[c].to_bits(), "n {n}, one lane");
+                    }
+                }
+            }
+        }
+    }
+}
+
 /// Every filter's density integrates to 1 over its support, and the offsets drawn from
 /// uniform numbers have that density (a chi-square over 40 bins).
 #[test]
