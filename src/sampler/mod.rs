@@ -431,33 +431,16 @@ impl<L: Lanes> Draws<L> {
     }
 
     /// The stratified numbers of `slot` in the lanes of `within` (meaningless in the
-    /// others): in lanes, unless a lane's sample starts a later set of strata.
+    /// others).
+    #[inline(always)]
     fn stratified(&self, slot: Slot, dims: Dims, within: M<L>) -> [F<L>; 2] {
-        let dim = self.dim(slot);
-        let n = self.strata.n;
-        let first_set = (0..L::N).all(|l| !within.is_set(l) || (self.index.lane(l) as u32) < n);
-        if first_set && stratified::lanes_cover(self.strata) {
-            let at = stratified::LanePoint {
-                key: self.key,
-                index: self.index,
-                dim,
-                pair: slot.offset().1,
-            };
-            return stratified::values::<L>(at, self.strata, dims == Dims::Both, within);
-        }
-        let v: [[f32; 2]; 8] = std::array::from_fn(|l| {
-            if l >= L::N || !within.is_set(l) {
-                return [0.0; 2];
-            }
-            let at = Point {
-                key: self.key.lane(l) as u32,
-                index: self.index.lane(l) as u32,
-                dim: dim.lane(l) as u32,
-                pair: slot.offset().1,
-            };
-            stratified::value(&at, self.strata, dims == Dims::Both)
-        });
-        [0, 1].map(|c| F::<L>::from_fn(|l| v[l][c]))
+        let at = stratified::LanePoint {
+            key: self.key,
+            index: self.index,
+            dim: self.dim(slot),
+            pair: slot.offset().1,
+        };
+        stratified::values::<L>(at, self.strata, dims == Dims::Both, within)
     }
 }
 
@@ -479,16 +462,6 @@ impl<L: Lanes> Draws<L> {
             .map(sobol::unit::<W8>);
         std::array::from_fn(|k| if k < 8 { a.lane(k) } else { b.lane(k - 8) })
     }
-}
-
-/// Where a stratified number lies: dimension `dim` (a pair's first dimension, for a pair)
-/// of sample `index`, in the pixel of scrambling key `key`.
-#[derive(Clone, Copy, Debug)]
-pub(crate) struct Point {
-    pub key: u32,
-    pub index: u32,
-    pub dim: u32,
-    pub pair: bool,
 }
 
 /// The scrambling key of a pixel.

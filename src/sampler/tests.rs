@@ -250,59 +250,52 @@ fn strata_permutations_are_permutations() {
         for seed in [0u64, 1, 0xdead_beef_cafe] {
             let mut seen = vec![false; n as usize];
             for i in 0..n {
-                let p = stratified::permute(i, n, seed);
+                let seed = [seed as u32 as i32, (seed >> 32) as u32 as i32];
+                let p = stratified::permute::<W1>(i as i32, n, seed) as u32;
                 assert!(p < n && !std::mem::replace(&mut seen[p as usize], true));
             }
         }
     }
 }
 
-/// The stratified numbers made in lanes are, lane for lane and bit for bit, those of the
-/// one-number construction, at both widths: for 1-D numbers and pairs, square, oblong and
-/// prime strata counts, eight samples at a time with some lanes masked off.
+/// The stratified numbers of eight lanes are, lane for lane and bit for bit, those of one
+/// lane: for 1-D numbers and pairs, square, oblong and prime strata counts, samples of the
+/// first and later sets of strata, with some lanes masked off.
 #[test]
-fn stratified_lanes_are_the_scalar_numbers() {
+fn stratified_lanes_are_one_lane_numbers() {
     use crate::lanes::W8;
     use stratified::{LanePoint, values};
     let mut rng = crate::lanes::rng::LaneRng::<W1>::from_fn(|_| crate::lanes::rng::seeded_state(9));
+    let mut u = || rng.f32_in(true);
     for n in [1u32, 2, 7, 12, 64, 97, 1000, 4096, 65_537] {
         let s = Strata::new(n);
         for round in 0..64 {
-            let key: [u32; 8] = std::array::from_fn(|_| (rng.f32_in(true) * 16_777_216.0) as u32);
-            let index: [u32; 8] =
-                std::array::from_fn(|_| ((rng.f32_in(true) * n as f32) as u32).min(n - 1));
-            let dim = (round % 40) as u32;
+            let key: [i32; 8] = std::array::from_fn(|_| (u() * 16_777_216.0) as i32);
+            let index: [i32; 8] = std::array::from_fn(|_| (u() * 3.0 * n as f32) as i32);
+            let dim = round % 40;
             let on = 0xff_u32 ^ (1 << (round % 8));
             for (pair, both) in [(false, false), (true, false), (true, true)] {
                 let at = LanePoint::<W8> {
-                    key: I::<W8>::from_fn(|l| key[l] as i32),
-                    index: I::<W8>::from_fn(|l| index[l] as i32),
-                    dim: I::<W8>::splat(dim as i32),
+                    key: I::<W8>::from_fn(|l| key[l]),
+                    index: I::<W8>::from_fn(|l| index[l]),
+                    dim: I::<W8>::splat(dim),
                     pair,
                 };
                 let lanes = values::<W8>(at, s, both, M::<W8>::from_bitmask(on));
                 for l in (0..8).filter(|&l| on & 1 << l != 0) {
-                    let p = Point {
+                    let one = LanePoint::<W1> {
                         key: key[l],
                         index: index[l],
                         dim,
                         pair,
                     };
-                    let want = stratified::value(&p, s, both);
-                    let one = LanePoint::<W1> {
-                        key: key[l] as i32,
-                        index: index[l] as i32,
-                        dim: dim as i32,
-                        pair,
-                    };
-                    let w1 = values::<W1>(one, s, both, true);
+                    let want = values::<W1>(one, s, both, true);
                     for c in 0..2 {
                         assert_eq!(
                             lanes[c].lane(l).to_bits(),
                             want[c].to_bits(),
                             "n {n} lane {l}"
                         );
-                        assert_eq!(w1[c].to_bits(), want[c].to_bits(), "n {n}, one lane");
                     }
                 }
             }
