@@ -273,7 +273,7 @@ impl Appender {
         // The field's old lanes pass through `black_box`, so that the compiler cannot fuse
         // load, blend and store into a masked store (`vmaskmovps`), which Zen 3 executes
         // far slower than a blend and a whole store (the packet path tracer runs 1.2× as
-        // fast there without it).
+        // fast there with the plain store).
         *cur = self.cur.select(moved, std::hint::black_box(*cur));
         *next = moved;
     }

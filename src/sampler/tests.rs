@@ -248,9 +248,9 @@ fn draws_past_the_budget_are_the_streams() {
 fn strata_permutations_are_permutations() {
     for n in [1u32, 2, 3, 5, 8, 31, 64, 100, 1000] {
         for seed in [0u64, 1, 0xdead_beef_cafe] {
+            let seed = [seed as u32 as i32, (seed >> 32) as u32 as i32];
             let mut seen = vec![false; n as usize];
             for i in 0..n {
-                let seed = [seed as u32 as i32, (seed >> 32) as u32 as i32];
                 let p = stratified::permute::<W1>(i as i32, n, seed) as u32;
                 assert!(p < n && !std::mem::replace(&mut seen[p as usize], true));
             }
