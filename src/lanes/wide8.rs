@@ -39,6 +39,12 @@ impl F64x8 {
         F64x8 { lo, hi }
     }
 
+    /// Lanes 0–3, then 4–7.
+    #[inline(always)]
+    pub fn halves(self) -> [f64x4; 2] {
+        [self.lo, self.hi]
+    }
+
     /// Every lane of `x`, exactly.
     #[inline(always)]
     pub fn widen(x: f32x8) -> F64x8 {

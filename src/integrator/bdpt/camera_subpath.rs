@@ -1,5 +1,6 @@
 //! Camera subpaths: their primary rays and each vertex after, in lanes.
 
+use super::vertex::SubpathVertex;
 use super::{Ctx, Subpath, scatter};
 use crate::bsdf::Bsdf;
 use crate::integrator::mis::SubpathMis;
@@ -69,6 +70,7 @@ pub struct CameraVertex<L: Lanes> {
     pub wo: V<L>,
     /// Throughput up to this vertex (its own BSDF not included).
     pub beta: V<L>,
+    pub material: I<L>,
     pub bsdf: Bsdf<L>,
     pub mis: SubpathMis<L>,
     /// Its index along the subpath, from 1 (so it ends strategies with t = depth + 1).
@@ -88,6 +90,24 @@ pub struct CameraVertex<L: Lanes> {
     pub surface: M<L>,
     /// Lanes whose vertex can be connected: non-delta, and short of the last segment.
     pub joinable: M<L>,
+}
+
+impl<L: Lanes> CameraVertex<L> {
+    /// The vertex as a join reads it.
+    #[inline(always)]
+    pub fn end(&self) -> SubpathVertex<L> {
+        SubpathVertex {
+            slot: self.slot,
+            x: self.x,
+            n: self.n,
+            err: self.err,
+            to_prev: self.wo,
+            beta: self.beta,
+            material: self.material,
+            mis: self.mis,
+            depth: self.depth,
+        }
+    }
 }
 
 /// One step of each lane's camera subpath.
@@ -163,6 +183,7 @@ pub(super) fn step<L: Lanes>(
         err: s.err,
         wo,
         beta: p.beta,
+        material: s.material,
         bsdf,
         mis: p.mis,
         depth,

@@ -3,7 +3,9 @@
 
 use super::Ctx;
 use super::camera_subpath::CameraVertex;
-use super::light_subpath::{LightStart, LightVertex};
+use super::light_subpath::LightStart;
+use super::vertex::SubpathVertex;
+use crate::bsdf::Bsdf;
 use crate::camera::Raster;
 use crate::integrator::mis::{self, EmitterHit, End, NextEvent};
 use crate::lanes::{F, I, Int, Lanes, M, Real, V, lanes};
@@ -103,13 +105,13 @@ pub fn next_event<L: Lanes>(ctx: Ctx, v: &CameraVertex<L>, m: M<L>) -> Contribut
     }
 }
 
-/// Strategy (s, t), s, t >= 2: camera vertex `z` joined to light vertex `y`, in the
-/// lanes of `m`.
+/// Strategy (s, t), s, t >= 2: camera vertex `z` (with its BSDF) joined to light vertex
+/// `y`, in the lanes of `m`.
 #[inline(always)]
 pub fn join<L: Lanes>(
     ctx: Ctx,
-    z: &CameraVertex<L>,
-    y: &LightVertex<L>,
+    (z, z_bsdf): (&SubpathVertex<L>, &Bsdf<L>),
+    y: &SubpathVertex<L>,
     m: M<L>,
 ) -> Contribution<L> {
     let d = y.x - z.x;
@@ -117,8 +119,8 @@ pub fn join<L: Lanes>(
     let dir = d / dist2.sqrt();
     let y_bsdf = ctx.scene.bsdfs::<L>(y.material);
     let sampling = ctx.cfg.sampling;
-    let ez = z.bsdf.eval(z.wo, dir, z.n, sampling);
-    let ey = y_bsdf.eval(y.wi, -dir, y.n, sampling);
+    let ez = z_bsdf.eval(z.to_prev, dir, z.n, sampling);
+    let ey = y_bsdf.eval(y.to_prev, -dir, y.n, sampling);
     let (cos_cam, cos_light) = (dir.dot(z.n).abs(), dir.dot(y.n).abs());
     let zend = End {
         fwd: ez.pdf,
@@ -151,14 +153,14 @@ pub fn join<L: Lanes>(
 /// pixels around where it projects to, in the lanes of `m` (light tracing weighs every
 /// splat 1).
 #[inline(always)]
-pub fn to_camera<L: Lanes>(ctx: Ctx, y: &LightVertex<L>, m: M<L>) -> Contribution<L> {
+pub fn to_camera<L: Lanes>(ctx: Ctx, y: &SubpathVertex<L>, m: M<L>) -> Contribution<L> {
     let cam = ctx.scene.camera();
     let m = m & y.depth.lt(I::<L>::splat(ctx.cfg.max_depth as i32));
     let c = cam.see::<L>(y.x, y.n, y.err, ctx.filter.margin());
     let e = ctx
         .scene
         .bsdfs::<L>(y.material)
-        .eval(y.wi, c.to_eye, y.n, ctx.cfg.sampling);
+        .eval(y.to_prev, c.to_eye, y.n, ctx.cfg.sampling);
     let cos_y = c.to_eye.dot(y.n).abs();
     let w = if ctx.cfg.light_only {
         F::<L>::one()

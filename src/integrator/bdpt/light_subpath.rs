@@ -1,5 +1,6 @@
 //! Light subpaths: their starts on the lights and each vertex after, in lanes.
 
+use super::vertex::SubpathVertex;
 use super::{Ctx, LIGHT_STREAM, Subpath, scatter};
 use crate::integrator::mis::SubpathMis;
 use crate::integrator::pt::SampleAt;
@@ -39,23 +40,6 @@ pub struct LightStart<L: Lanes> {
     pub emission: V<L>,
     /// Lanes with a start: the direction leaves the emitting face, with positive density.
     pub ok: M<L>,
-}
-
-/// A stored (non-delta) light subpath vertex.
-#[derive(Clone, Copy, Debug, Default)]
-pub struct LightVertex<L: Lanes> {
-    pub slot: I<L>,
-    pub x: V<L>,
-    pub n: V<L>,
-    pub err: F<L>,
-    /// Toward the previous vertex of the light subpath.
-    pub wi: V<L>,
-    /// Throughput up to this vertex (its own BSDF not included).
-    pub beta: V<L>,
-    pub material: I<L>,
-    pub mis: SubpathMis<L>,
-    /// Segments from the light.
-    pub depth: I<L>,
 }
 
 /// Light subpaths starting for samples `at(l)`: a light chosen by power, a uniform point on
@@ -137,7 +121,7 @@ pub(super) fn start<L: Lanes>(
 #[derive(Clone, Copy, Debug, Default)]
 pub(super) struct Step<L: Lanes> {
     /// The vertex, stored in the lanes of `stored` (non-delta surfaces).
-    pub vertex: LightVertex<L>,
+    pub vertex: SubpathVertex<L>,
     pub stored: M<L>,
     /// The continuation rays of the subpaths that go on.
     pub next: Rays<L>,
@@ -176,12 +160,12 @@ pub(super) fn step<L: Lanes>(
     p.draws.set_vertex(p.depth);
     let bsdf = scene.bsdfs::<L>(s.material);
     out.stored = arrived & !bsdf.is_delta();
-    out.vertex = LightVertex {
+    out.vertex = SubpathVertex {
         slot: p.slot,
         x: s.x,
         n: s.n,
         err: s.err,
-        wi,
+        to_prev: wi,
         beta: p.beta,
         material: s.material,
         mis: p.mis,

@@ -20,8 +20,10 @@
 //!
 //! By concept: [`light_subpath`] starts and extends light subpaths, [`camera_subpath`]
 //! camera subpaths, [`connect`] evaluates every strategy, [`pending`] holds contributions
-//! until their shadow rays are traced, [`light_store`] keeps a tile's light vertices for
-//! the wavefront's joins. All of it is written once over the lane width;
+//! until their shadow rays are traced; [`vertex`] is a vertex as connections read it and
+//! its stored record, which [`light_store`] keeps for a tile's light vertices (and the
+//! wavefront for a wave's camera vertices, for the joins). All of it is written once over
+//! the lane width;
 //! [`reference`] runs it one sample at a time, in pbrt-v4's order (camera subpath, light
 //! subpath, then every (s, t)), and [`wavefront`] eight samples at a time, in waves.
 
@@ -31,6 +33,7 @@ pub mod light_store;
 pub mod light_subpath;
 pub mod pending;
 pub mod reference;
+pub mod vertex;
 pub mod wavefront;
 
 use super::mis::MisMode;

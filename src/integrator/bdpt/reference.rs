@@ -8,8 +8,9 @@ use glam::Vec3;
 
 use super::camera_subpath::{self, CameraVertex};
 use super::connect::{self, Contribution, strategy};
-use super::light_subpath::{self, LightStart, LightVertex};
+use super::light_subpath::{self, LightStart};
 use super::pending::Sink;
+use super::vertex::SubpathVertex;
 use super::{BdptConfig, Ctx};
 use crate::integrator::pt::SampleAt;
 use crate::integrator::{TileJob, TileSamples, strategy_index};
@@ -19,7 +20,7 @@ use crate::lanes::W1;
 #[derive(Default)]
 struct Scratch {
     camera: Vec<CameraVertex<W1>>,
-    light: Vec<LightVertex<W1>>,
+    light: Vec<SubpathVertex<W1>>,
     splats: Vec<(u32, crate::integrator::Splat)>,
 }
 
@@ -97,7 +98,7 @@ fn light_subpath(
     ctx: Ctx,
     job: &TileJob,
     at: SampleAt,
-    vertices: &mut Vec<LightVertex<W1>>,
+    vertices: &mut Vec<SubpathVertex<W1>>,
     out: &mut TileSamples,
 ) -> Option<LightStart<W1>> {
     vertices.clear();
@@ -130,7 +131,7 @@ struct Sample<'a> {
     job: &'a TileJob<'a>,
     at: SampleAt,
     camera: &'a [CameraVertex<W1>],
-    light: &'a [LightVertex<W1>],
+    light: &'a [SubpathVertex<W1>],
 }
 
 impl Sample<'_> {
@@ -170,8 +171,9 @@ impl Sample<'_> {
                 self.add(sink, &c, false, strategy::<W1>(1, t) as u32);
             }
             let room = ctx.cfg.max_depth as i32 - z.depth - 1;
+            let end = z.end();
             for y in self.light.iter().take_while(|y| y.depth <= room) {
-                let c = connect::join::<W1>(ctx, z, y, true);
+                let c = connect::join::<W1>(ctx, (&end, &z.bsdf), y, true);
                 self.add(sink, &c, false, strategy::<W1>(y.depth + 1, t) as u32);
             }
         }

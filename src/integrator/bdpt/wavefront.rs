@@ -1,20 +1,23 @@
 //! The wavefront light tracer and BDPT: all samples of a tile advance together, eight at a
 //! time. Light subpaths first, in waves, each vertex splatted to the camera as it is made;
-//! their vertices grouped by sample; then camera subpaths, in waves, each vertex joined to
-//! its sample's light vertices eight camera vertices at a time. All shadow rays of a wave
-//! are one batch for the tracer, and every sample's contributions arrive in the order the
-//! reference makes them.
+//! their vertices grouped by sample; then camera subpaths, in waves. A wave's camera
+//! vertices are stored too, and every (camera vertex, light vertex) pair of a sample is
+//! joined after the wave, eight pairs at a time whatever their samples, so that packets
+//! stay full though samples have different numbers of light vertices. All shadow rays of a
+//! wave are one batch for the tracer, and every sample's contributions arrive in the order
+//! the reference makes them.
 
 use std::cell::RefCell;
 
 use glam::Vec3;
 use neumann_kernels::{Hit8, LANES, Ray8, RayBatch};
 
-use super::camera_subpath::{self, CameraPath, CameraVertex};
+use super::camera_subpath::{self, CameraPath};
 use super::connect::{self, strategy};
 use super::light_store::{Grouped, LightStore};
 use super::light_subpath::{self, LightPath};
 use super::pending::{Queue, Sink, vec3};
+use super::vertex::{self, VertexRecord};
 use super::{BdptConfig, Ctx};
 use crate::integrator::mis::SubpathMis;
 use crate::integrator::wave::{Packets, packed_struct};
@@ -60,6 +63,8 @@ struct Scratch {
     hits: Vec<Hit8>,
     queue: Queue,
     lights: LightStore,
+    /// A wave's joinable camera vertices.
+    ends: Vec<VertexRecord>,
     splats: Vec<(u32, Splat)>,
 }
 
@@ -85,6 +90,7 @@ pub fn render_tile(job: &TileJob, cfg: &BdptConfig, out: &mut TileSamples) -> Op
             next_rays: &mut sc.next_rays,
             hits: &mut sc.hits,
             queue: &mut sc.queue,
+            ends: &mut sc.ends,
         };
         if !job.scene.lights().is_empty() {
             w.light(
@@ -111,6 +117,7 @@ struct Waves<'a> {
     next_rays: &'a mut RayBatch,
     hits: &'a mut Vec<Hit8>,
     queue: &'a mut Queue,
+    ends: &'a mut Vec<VertexRecord>,
 }
 
 impl Waves<'_> {
@@ -173,12 +180,7 @@ impl Waves<'_> {
                 );
                 let v = &step.vertex;
                 if !ctx.cfg.light_only {
-                    let mut bits = step.stored.bitmask();
-                    while bits != 0 {
-                        let l = bits.trailing_zeros() as usize;
-                        bits &= bits - 1;
-                        stored.push(v, l);
-                    }
+                    stored.push_lanes(v, step.stored.bitmask());
                 }
                 if step.stored.any() {
                     let c = connect::to_camera::<W8>(ctx, v, step.stored);
@@ -201,8 +203,9 @@ impl Waves<'_> {
     }
 
     /// Every sample's camera subpath, wave by wave: emitter hits and the background
-    /// (strategies (0, t)) at once, next-event estimates (1, t) and joins (s, t) after the
-    /// wave's shadow rays.
+    /// (strategies (0, t)) as each vertex is made; next-event estimates (1, t) then, and
+    /// the joins (s, t) once all the wave's vertices are made, both queued for the wave's
+    /// shadow rays.
     fn camera(
         &mut self,
         paths: &mut Packets<CameraPath<W8>>,
@@ -232,6 +235,7 @@ impl Waves<'_> {
             self.next_rays.clear();
             next.clear();
             self.queue.clear();
+            self.ends.clear();
             for k in 0..self.rays.num_packets() {
                 let packet = &self.rays.packets()[k];
                 let p = &mut paths.packets_mut()[k];
@@ -243,11 +247,16 @@ impl Waves<'_> {
                     (hit.prim, hit.t),
                     packet.active,
                 );
-                self.camera_vertex(&step, light, sink);
+                self.camera_vertex(&step, sink);
+                if !light.is_empty() {
+                    let z = &step.vertex;
+                    vertex::push_lanes(self.ends, &z.end(), z.joinable.bitmask());
+                }
                 let alive = step.alive.bitmask();
                 self.next_rays.push_lanes(&step.next.packet(), alive);
                 next.push_lanes(p, alive);
             }
+            self.joins(light);
             self.queue.resolve(self.job.tracer, sink, false);
             std::mem::swap(paths, next);
             std::mem::swap(self.rays, self.next_rays);
@@ -255,9 +264,9 @@ impl Waves<'_> {
         Some(())
     }
 
-    /// The strategies ending at one packet's camera vertices.
+    /// The strategies other than joins that end at one packet's camera vertices.
     #[inline(always)]
-    fn camera_vertex(&mut self, step: &camera_subpath::Step<W8>, light: Grouped, sink: &mut Sink) {
+    fn camera_vertex(&mut self, step: &camera_subpath::Step<W8>, sink: &mut Sink) {
         let ctx = self.ctx;
         let z = &step.vertex;
         let mut escaped = step.escaped.bitmask();
@@ -301,24 +310,45 @@ impl Waves<'_> {
             self.queue
                 .push(&c, z.slot, strategy::<W8>(I::<W8>::splat(1), t));
         }
-        if z.joinable.any() && !light.is_empty() {
-            self.joins(z, t, light);
-        }
     }
 
-    /// Camera vertices `z` joined to their samples' light vertices, the `k`-th of each
-    /// lane's at once.
-    #[inline(always)]
-    fn joins(&mut self, z: &CameraVertex<W8>, t: I<W8>, light: Grouped) {
-        let counts = light.usable(z.slot, z.depth, self.ctx.cfg.max_depth, z.joinable);
-        let most = counts.iter().copied().max().unwrap_or(0);
-        for k in 0..most {
-            let has = (0..LANES).fold(0u32, |b, l| b | ((counts[l] > k) as u32) << l);
-            let y = light.fetch(z.slot, k, has);
-            let m = <M<W8> as Mask>::from_bitmask(has);
-            let c = connect::join::<W8>(self.ctx, z, &y, m);
-            self.queue
-                .push(&c, z.slot, strategy::<W8>(y.depth + I::<W8>::splat(1), t));
+    /// The wave's camera vertices joined to their samples' light vertices: the pairs in
+    /// order (by camera vertex, then light vertex), eight at a time.
+    fn joins(&mut self, light: Grouped) {
+        let max_depth = self.ctx.cfg.max_depth;
+        let blank = VertexRecord::default();
+        let mut pairs = [(&blank, &blank); LANES];
+        let mut n = 0;
+        for z in self.ends.iter() {
+            for y in light.usable(z.slot(), z.depth(), max_depth) {
+                pairs[n] = (z, y);
+                n += 1;
+                if n == LANES {
+                    join_pairs(self.ctx, self.queue, &pairs, n);
+                    n = 0;
+                }
+            }
+        }
+        if n > 0 {
+            join_pairs(self.ctx, self.queue, &pairs, n);
         }
     }
+}
+
+/// The first `n` of `pairs` (camera vertex, light vertex) joined, one a lane, and queued.
+#[inline(always)]
+fn join_pairs(
+    ctx: Ctx,
+    queue: &mut Queue,
+    pairs: &[(&VertexRecord, &VertexRecord); LANES],
+    n: usize,
+) {
+    let row = |l: usize| pairs[if l < n { l } else { 0 }];
+    let z = vertex::gather(std::array::from_fn(|l| row(l).0));
+    let y = vertex::gather(std::array::from_fn(|l| row(l).1));
+    let z_bsdf = ctx.scene.bsdfs::<W8>(z.material);
+    let m = <M<W8> as Mask>::from_bitmask((1u32 << n) - 1);
+    let c = connect::join::<W8>(ctx, (&z, &z_bsdf), &y, m);
+    let one = I::<W8>::splat(1);
+    queue.push(&c, z.slot, strategy::<W8>(y.depth + one, z.depth + one));
 }
