@@ -134,9 +134,10 @@ pub struct Packets<T> {
 }
 
 impl<T: Packed> Packets<T> {
+    /// Empties the list, keeping its packets for reuse: appends overwrite every lane they
+    /// add, and lanes past the end are never read.
     pub fn clear(&mut self) {
         self.len = 0;
-        self.packets.clear();
     }
 
     #[inline(always)]
