@@ -135,7 +135,8 @@ pub struct Packets<T> {
 
 impl<T: Packed> Packets<T> {
     /// Empties the list, keeping its packets for reuse: appends overwrite every lane they
-    /// add, and lanes past the end are never read.
+    /// add, and what lanes past the end hold is never used (the ray packets beside the
+    /// list leave those lanes inactive).
     pub fn clear(&mut self) {
         self.len = 0;
     }

@@ -62,19 +62,10 @@ pub(super) fn start<L: Lanes>(
 /// A camera subpath vertex, as the strategies that end there read it.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct CameraVertex<L: Lanes> {
-    pub slot: I<L>,
-    pub x: V<L>,
-    pub n: V<L>,
-    pub err: F<L>,
-    /// Toward the previous vertex.
-    pub wo: V<L>,
-    /// Throughput up to this vertex (its own BSDF not included).
-    pub beta: V<L>,
-    pub material: I<L>,
+    /// The vertex as a join reads it (its `depth` counts from 1, so it ends strategies
+    /// with t = depth + 1), and its BSDF.
+    pub end: SubpathVertex<L>,
     pub bsdf: Bsdf<L>,
-    pub mis: SubpathMis<L>,
-    /// Its index along the subpath, from 1 (so it ends strategies with t = depth + 1).
-    pub depth: I<L>,
     /// The light it lies on (-1: none), and what an emitter hit's weight reads: the
     /// squared length and the cosine of the segment that reached it, and the vertex before.
     pub light: I<L>,
@@ -90,24 +81,6 @@ pub struct CameraVertex<L: Lanes> {
     pub surface: M<L>,
     /// Lanes whose vertex can be connected: non-delta, and short of the last segment.
     pub joinable: M<L>,
-}
-
-impl<L: Lanes> CameraVertex<L> {
-    /// The vertex as a join reads it.
-    #[inline(always)]
-    pub fn end(&self) -> SubpathVertex<L> {
-        SubpathVertex {
-            slot: self.slot,
-            x: self.x,
-            n: self.n,
-            err: self.err,
-            to_prev: self.wo,
-            beta: self.beta,
-            material: self.material,
-            mis: self.mis,
-            depth: self.depth,
-        }
-    }
 }
 
 /// One step of each lane's camera subpath.
@@ -145,7 +118,7 @@ pub(super) fn step<L: Lanes>(
         escaped_depth: p.depth,
         ..Step::default()
     };
-    step.vertex.slot = p.slot;
+    step.vertex.end.slot = p.slot;
     if !hit.any() {
         return step;
     }
@@ -177,16 +150,18 @@ pub(super) fn step<L: Lanes>(
     let depth = p.depth + I::<L>::splat(1);
     let go_on = surface & depth.lt(max_depth);
     step.vertex = CameraVertex {
-        slot: p.slot,
-        x: s.x,
-        n: s.n,
-        err: s.err,
-        wo,
-        beta: p.beta,
-        material: s.material,
+        end: SubpathVertex {
+            slot: p.slot,
+            x: s.x,
+            n: s.n,
+            err: s.err,
+            to_prev: wo,
+            beta: p.beta,
+            material: s.material,
+            mis: p.mis,
+            depth,
+        },
         bsdf,
-        mis: p.mis,
-        depth,
         light: s.light,
         dist2: dist * dist,
         cos_in,

@@ -55,8 +55,8 @@ pub fn emitter<L: Lanes>(ctx: Ctx, v: &CameraVertex<L>, m: M<L>) -> (V<L>, V<L>)
     let lights = ctx.scene.lights();
     let j = I::<L>::select(m, v.light, I::<L>::splat(0));
     let le = crate::light::emission::<L>(lights, j);
-    let direct = v.depth.eq(I::<L>::splat(1));
-    let nee = lights.pdf::<L>(j, v.prev_x, v.x);
+    let direct = v.end.depth.eq(I::<L>::splat(1));
+    let nee = lights.pdf::<L>(j, v.prev_x, v.end.x);
     let nee = F::<L>::select(direct | v.prev_light.eq(j), F::<L>::zero(), nee);
     let hit = EmitterHit {
         direct,
@@ -66,20 +66,20 @@ pub fn emitter<L: Lanes>(ctx: Ctx, v: &CameraVertex<L>, m: M<L>) -> (V<L>, V<L>)
         dist2: v.dist2,
         emission_pdf_w: emission_pdf::<L>(ctx, j, v.cos_in),
     };
-    let w = mis::weight_emitter_hit(ctx.cfg.mis, &v.mis, &hit);
-    let raw = v.beta.mul_v(le);
+    let w = mis::weight_emitter_hit(ctx.cfg.mis, &v.end.mis, &hit);
+    let raw = v.end.beta.mul_v(le);
     (raw * w, raw)
 }
 
 /// Strategy (1, t): next-event estimation from the camera vertex, with the light and
 /// numbers it drew, in the lanes of `m`.
 #[inline(always)]
-pub fn next_event<L: Lanes>(ctx: Ctx, v: &CameraVertex<L>, m: M<L>) -> Contribution<L> {
-    let lights = ctx.scene.lights();
-    let j = v.nee_light;
-    let m = m & !v.light.eq(j);
-    let ls = lights.sample::<L>(j, v.x, v.nee_u);
-    let e = v.bsdf.eval(v.wo, ls.wi, v.n, ctx.cfg.sampling);
+pub fn next_event<L: Lanes>(ctx: Ctx, z: &CameraVertex<L>, m: M<L>) -> Contribution<L> {
+    let (lights, v) = (ctx.scene.lights(), &z.end);
+    let j = z.nee_light;
+    let m = m & !z.light.eq(j);
+    let ls = lights.sample::<L>(j, v.x, z.nee_u);
+    let e = z.bsdf.eval(v.to_prev, ls.wi, v.n, ctx.cfg.sampling);
     let cos_light = ls.normal.dot(ls.wi).abs();
     let cos_cam = ls.wi.dot(v.n).abs();
     let terms = NextEvent {

@@ -156,7 +156,7 @@ impl Sample<'_> {
             return;
         }
         for z in self.camera {
-            let t = z.depth + 1;
+            let t = z.end.depth + 1;
             if z.light >= 0 {
                 let (v, raw) = connect::emitter::<W1>(ctx, z, true);
                 let s = strategy::<W1>(0, t) as u32;
@@ -170,10 +170,9 @@ impl Sample<'_> {
                 let c = connect::next_event::<W1>(ctx, z, true);
                 self.add(sink, &c, false, strategy::<W1>(1, t) as u32);
             }
-            let room = ctx.cfg.max_depth as i32 - z.depth - 1;
-            let end = z.end();
+            let room = ctx.cfg.max_depth as i32 - z.end.depth - 1;
             for y in self.light.iter().take_while(|y| y.depth <= room) {
-                let c = connect::join::<W1>(ctx, (&end, &z.bsdf), y, true);
+                let c = connect::join::<W1>(ctx, (&z.end, &z.bsdf), y, true);
                 self.add(sink, &c, false, strategy::<W1>(y.depth + 1, t) as u32);
             }
         }

@@ -250,7 +250,7 @@ impl Waves<'_> {
                 self.camera_vertex(&step, sink);
                 if !light.is_empty() {
                     let z = &step.vertex;
-                    vertex::push_lanes(self.ends, &z.end(), z.joinable.bitmask());
+                    vertex::push_lanes(self.ends, &z.end, z.joinable.bitmask());
                 }
                 let alive = step.alive.bitmask();
                 self.next_rays.push_lanes(&step.next.packet(), alive);
@@ -277,14 +277,14 @@ impl Waves<'_> {
             while escaped != 0 {
                 let l = escaped.trailing_zeros() as usize;
                 escaped &= escaped - 1;
-                let (slot, v) = (z.slot.lane(l) as u32, vec3::<W8>(v, l));
+                let (slot, v) = (z.end.slot.lane(l) as u32, vec3::<W8>(v, l));
                 sink.out.values[slot as usize] += v;
                 if v != Vec3::ZERO {
                     sink.keep(s.lane(l) as u32, slot, false, v, v);
                 }
             }
         }
-        let t = z.depth + I::<W8>::splat(1);
+        let t = z.end.depth + I::<W8>::splat(1);
         let lit = z.surface & z.light.gt(I::<W8>::splat(-1));
         if lit.any() {
             let (v, raw) = connect::emitter::<W8>(ctx, z, lit);
@@ -293,7 +293,7 @@ impl Waves<'_> {
             while bits != 0 {
                 let l = bits.trailing_zeros() as usize;
                 bits &= bits - 1;
-                let slot = z.slot.lane(l) as u32;
+                let slot = z.end.slot.lane(l) as u32;
                 sink.out.values[slot as usize] += vec3::<W8>(v, l);
                 sink.keep(
                     s.lane(l) as u32,
@@ -308,7 +308,7 @@ impl Waves<'_> {
         if nee.any() {
             let c = connect::next_event::<W8>(ctx, z, nee);
             self.queue
-                .push(&c, z.slot, strategy::<W8>(I::<W8>::splat(1), t));
+                .push(&c, z.end.slot, strategy::<W8>(I::<W8>::splat(1), t));
         }
     }
 
