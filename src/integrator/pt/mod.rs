@@ -127,6 +127,14 @@ pub(super) struct Ctx<'a> {
     pub cfg: &'a PtConfig,
 }
 
+/// What a path whose ray left the scene adds to its sample: the background, through its
+/// throughput.
+#[inline(always)]
+pub(super) fn escaped<L: Lanes>(scene: &Scene, p: &Path<L>) -> V<L> {
+    let bg = scene.background();
+    p.beta.mul_v(V3::broadcast(bg.x, bg.y, bg.z))
+}
+
 /// One vertex of each lane's path: its hit of primitive `prim` (-1: none) at `t` along
 /// `ray`, emission, next-event estimation, and the next direction.
 #[inline(always)]
@@ -140,9 +148,8 @@ pub(super) fn vertex<L: Lanes>(
     let scene = ctx.scene;
     let miss = live & prim.lt(I::<L>::splat(0));
     let hit = live & !miss;
-    let bg = scene.background();
     let mut v = Vertex::<L> {
-        add: p.beta.mul_v(V3::broadcast(bg.x, bg.y, bg.z)),
+        add: escaped(scene, p),
         adds: miss,
         ..Default::default()
     };
