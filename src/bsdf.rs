@@ -10,7 +10,7 @@
 
 use std::f32::consts::TAU;
 
-use crate::lanes::{F, I, Int, Lanes, M, Mask, Real, V, V3, lanes, math};
+use crate::lanes::{Bits, F, I, Int, Lanes, M, Mask, Real, Row, V, V3, math, rows};
 use crate::material::{Fresnel, Material, Sampling, Transport};
 use crate::sampler::{Draws, Slot};
 use crate::warp::{
@@ -22,21 +22,22 @@ use crate::warp::{
 /// accepted with probability > 0.6 for σ <= 90°, so 64 failures have probability < 1e-25.
 const MAX_TRIES: usize = 64;
 
-/// A material as lanes read it: a kind and the parameters of that kind.
+/// A material as lanes read it: one record of eight words ([`Row`]), gathered whole. Word
+/// 0 is the kind with the Schlick flag of glass ([`KIND_BITS`], [`SCHLICK_BIT`]); words 1–3
+/// the albedo (diffuse, glossy), reflectance (mirror) or tint (glass); words 4–7 the
+/// parameters of the kind: the Gaussian lobe's width σ, `1/2σ²`, `1/C(σ)` and its Rayleigh
+/// mass on [0, π] (glossy), or the index of refraction (glass).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct MaterialParams {
-    /// The kind, and the Schlick flag of glass ([`KIND_BITS`], [`SCHLICK_BIT`]): one
-    /// integer, which a gather reads once a lane.
-    tag: i32,
-    /// Albedo (diffuse, glossy), reflectance (mirror) or tint (glass).
-    colour: [f32; 3],
-    /// The Gaussian lobe: width σ, `1/2σ²`, `1/C(σ)` and the Rayleigh mass on [0, π].
-    sigma: f32,
-    inv_2s2: f32,
-    norm: f32,
-    trunc: f32,
-    ior: f32,
-}
+pub struct MaterialParams(Row);
+
+/// Where [`MaterialParams`] keeps each word.
+const TAG: usize = 0;
+const COLOUR: usize = 1;
+const SIGMA: usize = 4;
+const INV_2S2: usize = 5;
+const NORM: usize = 6;
+const TRUNC: usize = 7;
+const IOR: usize = 4;
 
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 enum Kind {
@@ -47,7 +48,7 @@ enum Kind {
     Glass,
 }
 
-/// A material's kind and Schlick flag as one integer ([`MaterialParams`]'s `tag`): the kind
+/// A material's kind and Schlick flag as one integer ([`MaterialParams`]' word 0): the kind
 /// in the low bits.
 const KIND_BITS: i32 = 0b11;
 const SCHLICK_BIT: i32 = 0b100;
@@ -55,39 +56,30 @@ const _: () = assert!(Kind::Glass as i32 <= KIND_BITS);
 
 impl MaterialParams {
     pub fn of(m: &Material) -> MaterialParams {
-        let rgb = |c: glam::Vec3| c.to_array();
-        let none = MaterialParams::default();
-        match *m {
-            Material::Diffuse { albedo } => MaterialParams {
-                colour: rgb(albedo),
-                ..none
-            },
-            Material::Glossy { albedo, lobe } => MaterialParams {
-                tag: Kind::Glossy as i32,
-                colour: rgb(albedo),
-                sigma: lobe.sigma,
-                inv_2s2: lobe.inv_2s2(),
-                norm: lobe.norm(),
-                trunc: lobe.trunc(),
-                ..none
-            },
-            Material::Mirror { reflectance } => MaterialParams {
-                tag: Kind::Mirror as i32,
-                colour: rgb(reflectance),
-                ..none
-            },
-            Material::Glass { ior, tint, fresnel } => MaterialParams {
-                tag: Kind::Glass as i32
-                    | if fresnel == Fresnel::Schlick {
-                        SCHLICK_BIT
-                    } else {
-                        0
-                    },
-                colour: rgb(tint),
-                ior,
-                ..none
-            },
-        }
+        let mut row = Row::default();
+        let (tag, colour) = match *m {
+            Material::Diffuse { albedo } => (Kind::Diffuse as i32, albedo),
+            Material::Glossy { albedo, lobe } => {
+                row.0[SIGMA] = lobe.sigma;
+                row.0[INV_2S2] = lobe.inv_2s2();
+                row.0[NORM] = lobe.norm();
+                row.0[TRUNC] = lobe.trunc();
+                (Kind::Glossy as i32, albedo)
+            }
+            Material::Mirror { reflectance } => (Kind::Mirror as i32, reflectance),
+            Material::Glass { ior, tint, fresnel } => {
+                row.0[IOR] = ior;
+                let schlick = if fresnel == Fresnel::Schlick {
+                    SCHLICK_BIT
+                } else {
+                    0
+                };
+                (Kind::Glass as i32 | schlick, tint)
+            }
+        };
+        row.set_int(TAG, tag);
+        row.0[COLOUR..COLOUR + 3].copy_from_slice(&colour.to_array());
+        MaterialParams(row)
     }
 }
 
@@ -170,25 +162,20 @@ impl<L: Lanes> Bsdf<L> {
     /// Lane `l` takes material `ids[l]` of `table`.
     #[inline(always)]
     pub fn gather(table: &[MaterialParams], ids: I<L>) -> Self {
-        let p = |l: usize| &table[ids.lane(l) as usize];
-        // Kind and Schlick flag gathered once, as one integer a lane, and tested in lanes.
-        let tag = I::<L>::from_fn(|l| p(l).tag);
+        let w = rows::<L>(|l| &table[ids.lane(l) as usize].0);
+        let tag = w[TAG].to_bits();
         let kind = |k: Kind| (tag & I::<L>::splat(KIND_BITS)).eq(I::<L>::splat(k as i32));
         Bsdf {
             diffuse: kind(Kind::Diffuse),
             glossy: kind(Kind::Glossy),
             mirror: kind(Kind::Mirror),
             glass: kind(Kind::Glass),
-            colour: V3::new(
-                lanes::<L>(|l| p(l).colour[0]),
-                lanes::<L>(|l| p(l).colour[1]),
-                lanes::<L>(|l| p(l).colour[2]),
-            ),
-            sigma: lanes::<L>(|l| p(l).sigma),
-            inv_2s2: lanes::<L>(|l| p(l).inv_2s2),
-            norm: lanes::<L>(|l| p(l).norm),
-            trunc: lanes::<L>(|l| p(l).trunc),
-            ior: lanes::<L>(|l| p(l).ior),
+            colour: V3::new(w[COLOUR], w[COLOUR + 1], w[COLOUR + 2]),
+            sigma: w[SIGMA],
+            inv_2s2: w[INV_2S2],
+            norm: w[NORM],
+            trunc: w[TRUNC],
+            ior: w[IOR],
             schlick: (tag & I::<L>::splat(SCHLICK_BIT)).eq(I::<L>::splat(SCHLICK_BIT)),
         }
     }

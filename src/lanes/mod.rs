@@ -48,6 +48,21 @@ pub trait Lanes: Copy + Default + Send + Sync + 'static {
     fn narrow(x: Self::D) -> Self::F;
     fn mask_to_d(m: Self::M) -> Self::MD;
     fn mask_to_f(m: Self::MD) -> Self::M;
+    /// Word `k` of each lane's record `row(l)`, for every `k` ([`rows`]).
+    fn rows<'a>(row: impl Fn(usize) -> &'a Row) -> [Self::F; 8];
+}
+
+/// Eight 32-bit words, aligned for one load: a record that lanes gather whole ([`rows`]).
+/// Integer words are kept as their bits (`f32::from_bits`).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[repr(C, align(32))]
+pub struct Row(pub [f32; 8]);
+
+impl Row {
+    /// Word `k` set to the bits of `x`.
+    pub fn set_int(&mut self, k: usize, x: i32) {
+        self.0[k] = f32::from_bits(x as u32);
+    }
 }
 
 /// One lane: plain scalars.
@@ -86,6 +101,11 @@ impl Lanes for W1 {
     fn mask_to_f(m: bool) -> bool {
         m
     }
+
+    #[inline(always)]
+    fn rows<'a>(row: impl Fn(usize) -> &'a Row) -> [f32; 8] {
+        row(0).0
+    }
 }
 
 impl Lanes for W8 {
@@ -115,6 +135,13 @@ impl Lanes for W8 {
     #[inline(always)]
     fn mask_to_f(m: F64x8) -> f32x8 {
         <f32x8 as Mask>::from_bitmask(m.to_bitmask())
+    }
+
+    /// Eight loads and an 8 × 8 transpose, where gathering the words one lane at a time
+    /// would take 64 loads and inserts.
+    #[inline(always)]
+    fn rows<'a>(row: impl Fn(usize) -> &'a Row) -> [f32x8; 8] {
+        f32x8::transpose(std::array::from_fn(|l| f32x8::new(row(l).0)))
     }
 }
 
@@ -147,6 +174,13 @@ pub fn narrow3<L: Lanes>(v: VD<L>) -> V<L> {
 #[inline(always)]
 pub fn lanes<L: Lanes>(f: impl FnMut(usize) -> f32) -> F<L> {
     F::<L>::from_fn(f)
+}
+
+/// Each lane's record `row(l)`, as its eight words in lanes: word `k` of every lane in
+/// element `k`.
+#[inline(always)]
+pub fn rows<'a, L: Lanes>(row: impl Fn(usize) -> &'a Row) -> [F<L>; 8] {
+    L::rows(row)
 }
 
 /// `f64` lanes gathered lane by lane.

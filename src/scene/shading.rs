@@ -1,30 +1,49 @@
 //! What shading reads of a scene, in lanes: the surface point each lane's hit names, and
-//! the materials there. One record per primitive and per material, gathered lane by lane.
+//! the materials there. Records per primitive and per material, each gathered whole.
 
 use crate::bsdf::{Bsdf, MaterialParams};
-use crate::lanes::{F, I, Int, Lanes, M, Mask, Real, V, V3, lanes};
+use crate::lanes::{Bits, F, I, Int, Lanes, Mask, Real, Row, V, V3, rows};
 use crate::offset::{OFFSET_EPS, PointErr, PointErrs, bound};
 
 use super::Scene;
 
-/// A primitive as a hit reads it.
+/// A primitive as a hit reads it: two records of eight words ([`Row`]), each gathered
+/// whole. The first: the centre of a sphere or a point of a plane, `1 / radius` of a
+/// sphere, the flags ([`PLANE`], [`ANCHORED`]), the light the primitive is (-1: none), its
+/// material, and a sphere's offset-bound constant `k0`; the second: a sphere's offset-bound
+/// anchor and `k1` ([`PointErr`]), or the normal of a plane.
 #[derive(Clone, Copy, Debug, Default)]
 pub(super) struct PrimRecord {
-    /// The centre of a sphere, a point of a plane.
-    point: [f32; 3],
-    /// The normal of a plane.
-    normal: [f32; 3],
-    /// `1 / radius` of a sphere.
-    inv_radius: f32,
-    plane: bool,
-    /// A sphere's offset-bound constants.
-    err: PointErr,
-    /// The light the primitive is (-1: none).
-    light: i32,
-    material: i32,
+    head: Row,
+    tail: Row,
 }
 
+/// Where [`PrimRecord`] keeps each word: in the head, then in the tail.
+const POINT: usize = 0;
+const INV_RADIUS: usize = 3;
+const FLAGS: usize = 4;
+const LIGHT: usize = 5;
+const MATERIAL: usize = 6;
+const K0: usize = 7;
+const ANCHOR_OR_NORMAL: usize = 0;
+const K1: usize = 3;
+
+/// Flag: the primitive is a plane.
+const PLANE: i32 = 1;
+/// Flag: a sphere's offset bound is anchored at its surface ([`PointErr`]).
+const ANCHORED: i32 = 2;
+
 impl PrimRecord {
+    fn new(point: glam::Vec3, v: glam::Vec3, flags: i32, ids: (i32, i32)) -> Self {
+        let mut r = PrimRecord::default();
+        r.head.0[POINT..POINT + 3].copy_from_slice(&point.to_array());
+        r.head.set_int(FLAGS, flags);
+        r.head.set_int(LIGHT, ids.0);
+        r.head.set_int(MATERIAL, ids.1);
+        r.tail.0[ANCHOR_OR_NORMAL..ANCHOR_OR_NORMAL + 3].copy_from_slice(&v.to_array());
+        r
+    }
+
     pub(super) fn sphere(
         c: glam::Vec3,
         inv_radius: f32,
@@ -32,25 +51,16 @@ impl PrimRecord {
         light: i32,
         material: i32,
     ) -> Self {
-        PrimRecord {
-            point: c.to_array(),
-            inv_radius,
-            err,
-            light,
-            material,
-            ..Default::default()
-        }
+        let flags = if err.surface_anchor { ANCHORED } else { 0 };
+        let mut r = PrimRecord::new(c, err.anchor, flags, (light, material));
+        r.head.0[INV_RADIUS] = inv_radius;
+        r.head.0[K0] = err.k0;
+        r.tail.0[K1] = err.k1;
+        r
     }
 
     pub(super) fn plane(p: glam::Vec3, n: glam::Vec3, material: i32) -> Self {
-        PrimRecord {
-            point: p.to_array(),
-            normal: n.to_array(),
-            plane: true,
-            light: -1,
-            material,
-            ..Default::default()
-        }
+        PrimRecord::new(p, n, PLANE, (-1, material))
     }
 }
 
@@ -83,45 +93,42 @@ impl Scene {
     #[inline(always)]
     pub fn hits<L: Lanes>(&self, prim: I<L>, o: V<L>, d: V<L>, t: F<L>) -> Hits<L> {
         let r = |l: usize| &self.prims[prim.lane(l) as usize];
-        let field = |f: fn(&PrimRecord) -> f32| lanes::<L>(|l| f(r(l)));
-        let flag = |f: fn(&PrimRecord) -> bool| {
-            let mut bits = 0;
-            for l in 0..L::N {
-                bits |= (f(r(l)) as u32) << l;
-            }
-            M::<L>::from_bitmask(bits)
-        };
-        let p = V3::new(
-            field(|r| r.point[0]),
-            field(|r| r.point[1]),
-            field(|r| r.point[2]),
+        let (head, tail) = (rows::<L>(|l| &r(l).head), rows::<L>(|l| &r(l).tail));
+        let word = |k: usize| head[k].to_bits();
+        let flag = |f: i32| (word(FLAGS) & I::<L>::splat(f)).eq(I::<L>::splat(f));
+        let p = V3::new(head[POINT], head[POINT + 1], head[POINT + 2]);
+        let v = V3::new(
+            tail[ANCHOR_OR_NORMAL],
+            tail[ANCHOR_OR_NORMAL + 1],
+            tail[ANCHOR_OR_NORMAL + 2],
         );
         let x0 = o + d * t;
-        let plane = flag(|r| r.plane);
+        let plane = flag(PLANE);
         let sphere = !plane;
         let (mut x, mut n, mut err) = (x0, V3::zero(), F::<L>::zero());
         if sphere.any() {
-            n = (x0 - p) * field(|r| r.inv_radius);
-            err = bound::<L>(&PointErrs::gather(|l| &r(l).err), x0);
+            n = (x0 - p) * head[INV_RADIUS];
+            let e = PointErrs {
+                anchored: flag(ANCHORED),
+                anchor: v,
+                k0: head[K0],
+                k1: tail[K1],
+            };
+            err = bound::<L>(&e, x0);
         }
         if plane.any() {
-            let np = V3::new(
-                field(|r| r.normal[0]),
-                field(|r| r.normal[1]),
-                field(|r| r.normal[2]),
-            );
-            let xp = x0 - np * (x0 - p).dot(np);
+            let xp = x0 - v * (x0 - p).dot(v);
             let ep = F::<L>::splat(OFFSET_EPS) * (max_abs::<L>(xp) + max_abs::<L>(p));
             x = V3::select(plane, xp, x);
-            n = V3::select(plane, np, n);
+            n = V3::select(plane, v, n);
             err = F::<L>::select(plane, ep, err);
         }
         Hits {
             x,
             n,
             err,
-            light: I::<L>::from_fn(|l| r(l).light),
-            material: I::<L>::from_fn(|l| r(l).material),
+            light: word(LIGHT),
+            material: word(MATERIAL),
         }
     }
 
