@@ -7,7 +7,7 @@ use neumann_kernels::LANES;
 use neumann_kernels::wide::{bytemuck, f32x8, f64x4, i32x8};
 
 use crate::integrator::mis::SubpathMis;
-use crate::lanes::{F, F64x8, I, Lanes, V, V3, W8};
+use crate::lanes::{F, F64x8, I, Lanes, Row, V, V3, W8};
 
 /// A vertex that connections can end at: a non-delta surface point of a light or a camera
 /// subpath.
@@ -27,12 +27,13 @@ pub struct SubpathVertex<L: Lanes> {
     pub depth: I<L>,
 }
 
-/// One vertex: `words` holds `x`, `n`, `to_prev`, `beta` (three each), `err`, then the
-/// bits of `slot`, `material` and `depth`; `mis` holds `dvcm` and `dvc` (and two unused).
+/// One vertex: `words` (two rows, word `k` in row `k / 8`) holds `x`, `n`, `to_prev`,
+/// `beta` (three each), `err`, then the bits of `slot`, `material` and `depth`; `mis`
+/// holds `dvcm` and `dvc` (and two unused).
 #[derive(Clone, Copy, Debug, Default)]
 #[repr(C, align(32))]
 pub(super) struct VertexRecord {
-    words: [f32; 16],
+    words: [Row; 2],
     mis: [f64; 4],
 }
 
@@ -46,12 +47,16 @@ const MATERIAL: usize = 14;
 const DEPTH: usize = 15;
 
 impl VertexRecord {
+    fn word(&self, k: usize) -> f32 {
+        self.words[k / 8].0[k % 8]
+    }
+
     pub fn slot(&self) -> usize {
-        self.words[SLOT].to_bits() as usize
+        self.word(SLOT).to_bits() as usize
     }
 
     pub fn depth(&self) -> i32 {
-        self.words[DEPTH].to_bits() as i32
+        self.word(DEPTH).to_bits() as i32
     }
 }
 
@@ -70,14 +75,9 @@ fn records(v: &SubpathVertex<W8>) -> [VertexRecord; LANES] {
     let blocks = [0, 1].map(|b| f32x8::transpose(std::array::from_fn(|k| w[8 * b + k])));
     let (dvcm, dvc) = (v.mis.dvcm.halves(), v.mis.dvc.halves());
     let mis = [0, 1].map(|h| f64x4::transpose([dvcm[h], dvc[h], f64x4::ZERO, f64x4::ZERO]));
-    std::array::from_fn(|l| {
-        let mut words = [0.0f32; 16];
-        words[..8].copy_from_slice(blocks[0][l].as_array());
-        words[8..].copy_from_slice(blocks[1][l].as_array());
-        VertexRecord {
-            words,
-            mis: mis[l / 4][l % 4].to_array(),
-        }
+    std::array::from_fn(|l| VertexRecord {
+        words: blocks.map(|b| Row(b[l].to_array())),
+        mis: mis[l / 4][l % 4].to_array(),
     })
 }
 
@@ -99,12 +99,8 @@ pub(super) fn push_lanes(out: &mut Vec<VertexRecord>, v: &SubpathVertex<W8>, bit
 /// The records of eight vertices as lanes.
 #[inline(always)]
 pub(super) fn gather(rows: [&VertexRecord; LANES]) -> SubpathVertex<W8> {
-    let mut w = [f32x8::ZERO; 16];
-    for b in 0..2 {
-        let block: [f32x8; 8] =
-            std::array::from_fn(|l| f32x8::new(std::array::from_fn(|k| rows[l].words[8 * b + k])));
-        w[8 * b..8 * b + 8].copy_from_slice(&f32x8::transpose(block));
-    }
+    let [a, b] = [0, 1].map(|r| W8::rows(|l| &rows[l].words[r]));
+    let w: [f32x8; 16] = std::array::from_fn(|k| if k < 8 { a[k] } else { b[k - 8] });
     let half =
         |h: usize| f64x4::transpose(std::array::from_fn(|l| f64x4::new(rows[4 * h + l].mis)));
     let (lo, hi) = (half(0), half(1));
