@@ -136,7 +136,10 @@ impl Bvh {
 
     // ---- scalar: the reference ---------------------------------------------------------
 
-    /// Closest hit of one ray among the spheres, into `hit`.
+    /// Closest hit of one ray among the spheres, into `hit`. Out of line (as is
+    /// [`Bvh::occluded`]), so that [`crate::Spheres::intersect`], which calls it, stays small
+    /// enough to inline into a one-ray tracer with its flat list's loop.
+    #[inline(never)]
     pub(crate) fn intersect(&self, ray: &Ray, r: &Pre, hit: &mut Hit) {
         let rb = RayBox::new(ray, self.origin);
         with_stacks(|st, _| {
@@ -156,6 +159,7 @@ impl Bvh {
     }
 
     /// Whether one ray hits a sphere in `(tmin, tmax)`.
+    #[inline(never)]
     pub(crate) fn occluded(&self, ray: &Ray, r: &Pre) -> bool {
         let rb = RayBox::new(ray, self.origin);
         with_stacks(|st, _| {

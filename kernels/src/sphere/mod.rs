@@ -183,8 +183,9 @@ impl Spheres {
 
     /// Closest hit of `ray` among the spheres, updating `hit` if closer than `hit.t`
     /// (which acts as the upper bound). Sphere `i` is reported as id `i` (spheres come first
-    /// in a [`crate::Geometry`]).
-    #[inline]
+    /// in a [`crate::Geometry`]). Always inlined, with the flat list's loop: a one-ray
+    /// tracer calls it once a ray (the hierarchy's walk is a call of its own).
+    #[inline(always)]
     pub fn intersect(&self, ray: &Ray, hit: &mut Hit) {
         let r = Pre::new(ray);
         match &self.bvh {
@@ -195,7 +196,7 @@ impl Spheres {
     }
 
     /// Whether any sphere is hit in `(tmin, tmax)`; stops at the first one found.
-    #[inline]
+    #[inline(always)]
     pub fn occluded(&self, ray: &Ray) -> bool {
         let r = Pre::new(ray);
         let compact = match &self.bvh {
