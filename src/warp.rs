@@ -86,13 +86,17 @@ pub fn power_heuristic<L: Lanes>(a: F<L>, b: F<L>) -> F<L> {
 }
 
 /// `1 - cos θmax` of the cone a sphere of squared radius `r2` subtends from squared
-/// distance `d2 > r2`, without cancellation for small spheres: `sin²/(1 + cos)`. Squares in,
-/// so that no square root stands before the division.
+/// distance `d2 > r2`, in f64: `1 - √(1 - sin²)`, and where that difference would cancel
+/// (sin² < 1e-4, small or distant spheres) its series `sin²/2 + sin⁴/8 + sin⁶/16`, whose
+/// next term is below 1e-13 of it. Either is within 1e-11 of the exact value (relative), far below
+/// f32's precision, and the series runs beside the square root instead of a division after
+/// it (the cone sample's chain of dependent divisions and roots stays short).
 #[inline(always)]
-pub fn one_minus_cos_cone<T: Real>(r2: T, d2: T) -> T {
+pub fn one_minus_cos_cone<T: Real<Elem = f64>>(r2: T, d2: T) -> T {
     let sin2 = r2 / d2;
-    let cos = (T::one() - sin2).max(T::zero()).sqrt();
-    sin2 / (T::one() + cos)
+    let direct = T::one() - (T::one() - sin2).max(T::zero()).sqrt();
+    let series = sin2 * (T::splat(0.5) + sin2 * (T::splat(0.125) + sin2 * T::splat(0.0625)));
+    T::select(sin2.lt(T::splat(1e-4)), series, direct)
 }
 
 #[cfg(test)]
@@ -105,6 +109,21 @@ mod tests {
         let a = V3::new(0.0, 0.0, 1.0);
         let b = V3::new(1e-5f32.sin(), 0.0, 1e-5f32.cos());
         assert!((angle_between::<W1>(a, b) - 1e-5).abs() < 1e-9);
+    }
+
+    #[test]
+    fn cone_cosine_is_accurate_at_every_size() {
+        // Against sin²/(1 + cos), which does not cancel, from tiny cones to near-hemispheres
+        // (both sides of the series' threshold).
+        for k in 0..=120 {
+            let sin2 = 10f64.powf(-12.0 + 0.1 * k as f64).min(0.999_999);
+            let exact = sin2 / (1.0 + (1.0 - sin2).sqrt());
+            let got = one_minus_cos_cone(sin2 * 4.0, 4.0);
+            assert!(
+                (got - exact).abs() <= 1e-11 * exact,
+                "sin² {sin2}: {got} vs {exact}"
+            );
+        }
     }
 
     #[test]

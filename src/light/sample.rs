@@ -128,6 +128,7 @@ impl Lights {
         let mut s = Cone::<L>::default();
         if outside.any() {
             s = cone::<L>(ConeIn {
+                x: x64,
                 c,
                 r,
                 inv_r,
@@ -211,6 +212,7 @@ struct Cone<L: Lanes> {
 
 /// What the cone construction reads.
 struct ConeIn<L: Lanes> {
+    x: VD<L>,
     c: VD<L>,
     r: D<L>,
     inv_r: D<L>,
@@ -222,29 +224,27 @@ struct ConeIn<L: Lanes> {
     cp: D<L>,
 }
 
-/// Uniform in the cone: `1 - cos θ` uniform in [0, 1 - cos θmax].
+/// Uniform in the cone: `1 - cos θ` uniform in [0, 1 - cos θmax]; the point is where the
+/// sampled direction first meets the sphere, at distance `dc cos θ - √(r² - dc² sin² θ)`.
+/// In f64 that difference stays accurate to far below the f32 point's rounding even a hair
+/// outside a large light, and it is one square root after the angle where building the
+/// point from its angle at the centre (pbrt-v4's form for f32) takes two.
 #[inline(always)]
 fn cone<L: Lanes>(k: ConeIn<L>) -> Cone<L> {
     let (one, zero) = (D::<L>::one(), D::<L>::zero());
     let w = k.to_c * (one / k.dc);
     let (t, b) = w.any_orthonormal_pair();
-    let omc = one_minus_cos_cone(k.r * k.r, k.dc2);
+    let r2 = k.r * k.r;
+    let omc = one_minus_cos_cone(r2, k.dc2);
     let one_minus_cos = k.u0 * omc;
     let cos_t = one - one_minus_cos;
     let sin2_t = (one_minus_cos * (D::<L>::splat(2.0) - one_minus_cos)).max(zero);
-    // The angle α at the centre between -w and the sampled point, in the form of pbrt-v4
-    // that stays accurate for tiny lights (no dc² - ds² cancellation).
-    let dc_r = k.dc * k.inv_r; // 1 / sin θmax
-    let cos_a = sin2_t * dc_r + cos_t * (one - sin2_t * dc_r * dc_r).max(zero).sqrt();
-    let cos_a = D::<L>::select(cos_a.lt(-one), -one, cos_a);
-    let cos_a = D::<L>::select(cos_a.gt(one), one, cos_a);
-    let sin_a = (one - cos_a * cos_a).max(zero).sqrt();
-    let n = t * (sin_a * k.cp) + b * (sin_a * k.sp) - w * cos_a;
-    // The point lies at angle θ from w, at the same azimuth as n.
     let wi = w * cos_t + (t * k.cp + b * k.sp) * sin2_t.sqrt();
+    let dist = k.dc * cos_t - (r2 - k.dc2 * sin2_t).max(zero).sqrt();
+    let point = k.x + wi * dist;
     Cone {
-        point: k.c + n * k.r,
-        normal: n,
+        point,
+        normal: (point - k.c) * k.inv_r,
         wi,
         pdf_w: one / (D::<L>::splat(TAU) * omc),
         ok: L::MD::from_bool(true),
