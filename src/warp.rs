@@ -88,9 +88,10 @@ pub fn power_heuristic<L: Lanes>(a: F<L>, b: F<L>) -> F<L> {
 /// `1 - cos θmax` of the cone a sphere of squared radius `r2` subtends from squared
 /// distance `d2 > r2`, in f64: `1 - √(1 - sin²)`, and where that difference would cancel
 /// (sin² < 1e-4, small or distant spheres) its series `sin²/2 + sin⁴/8 + sin⁶/16`, whose
-/// next term is below 1e-13 of it. Either is within 1e-11 of the exact value (relative), far below
-/// f32's precision, and the series runs beside the square root instead of a division after
-/// it (the cone sample's chain of dependent divisions and roots stays short).
+/// next term is below 1e-13 of it. Either is within 1e-11 of the exact value, relative
+/// (far below f32's precision), and the series runs beside the square root instead of a
+/// division after it, which keeps the cone sample's chain of dependent divisions and
+/// roots short.
 #[inline(always)]
 pub fn one_minus_cos_cone<T: Real<Elem = f64>>(r2: T, d2: T) -> T {
     let sin2 = r2 / d2;

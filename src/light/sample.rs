@@ -226,9 +226,9 @@ struct ConeIn<L: Lanes> {
 
 /// Uniform in the cone: `1 - cos θ` uniform in [0, 1 - cos θmax]; the point is where the
 /// sampled direction first meets the sphere, at distance `dc cos θ - √(r² - dc² sin² θ)`.
-/// In f64 that difference stays accurate to far below the f32 point's rounding even a hair
-/// outside a large light, and it is one square root after the angle where building the
-/// point from its angle at the centre (pbrt-v4's form for f32) takes two.
+/// In f64 that difference stays below the f32 point's rounding even a hair outside a large
+/// light, and it is one square root after the angle where building the point from its
+/// angle at the centre (pbrt-v4's form, for f32) takes two.
 #[inline(always)]
 fn cone<L: Lanes>(k: ConeIn<L>) -> Cone<L> {
     let (one, zero) = (D::<L>::one(), D::<L>::zero());
