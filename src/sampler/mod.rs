@@ -329,6 +329,9 @@ impl<L: Lanes> Draws<L> {
                 return self.vertex_draw(v, slot, dims);
             }
         }
+        if L::N > 1 && self.kind == SamplerKind::Sobol {
+            return self.sobol_lanes(slot, dims, m);
+        }
         self.draw_sampled(slot, dims, m)
     }
 
@@ -346,41 +349,58 @@ impl<L: Lanes> Draws<L> {
         [F::<L>::splat(self.cache[l]), F::<L>::splat(second)]
     }
 
-    /// [`Draws::draw`] for the stratified and Sobol samplers: out of line, so that the
-    /// independent sampler's draws stay a few instructions wherever shading code inlines
-    /// them.
+    /// [`Draws::draw`] for the stratified sampler, and for the Sobol sampler at width one
+    /// past the budget: out of line, so that the independent sampler's draws stay a few
+    /// instructions wherever shading code inlines them.
     #[inline(never)]
     fn draw_sampled(&mut self, slot: Slot, dims: Dims, m: M<L>) -> [F<L>; 2] {
-        let zero = F::<L>::zero();
-        let both = dims == Dims::Both;
+        let (within, u) = self.past_budget(slot, dims, m);
+        if !within.any() {
+            return u;
+        }
+        let v = match self.kind {
+            SamplerKind::Sobol => self.sobol(slot, dims),
+            _ => self.stratified(slot, dims, within),
+        };
+        select2::<L>(within, v, u)
+    }
+
+    /// [`Draws::draw`] for the Sobol sampler at width eight, inline: a call makes the
+    /// shading around it spill the vector registers it holds (all are caller-saved), and
+    /// out of line the packet backend's Sobol renders measured 3 % slower.
+    #[inline(always)]
+    fn sobol_lanes(&mut self, slot: Slot, dims: Dims, m: M<L>) -> [F<L>; 2] {
+        let (within, u) = self.past_budget(slot, dims, m);
+        if !within.any() {
+            return u;
+        }
+        let v = if self.kept == Some(slot) {
+            self.kept = None;
+            [0, 1].map(|c| F::<L>::from_fn(|l| self.cache[8 * c + l]))
+        } else {
+            self.sobol(slot, dims)
+        };
+        select2::<L>(within, v, u)
+    }
+
+    /// The lanes of `m` whose vertex is within the budget, and the stream's numbers of
+    /// the others (drawn only in those lanes).
+    #[inline(always)]
+    fn past_budget(&mut self, slot: Slot, dims: Dims, m: M<L>) -> (M<L>, [F<L>; 2]) {
         let within = if slot == Slot::Camera {
             m
         } else {
             m & self.vertex.lt(I::<L>::splat(VERTICES))
         };
         let past = m & !within;
-        let mut u = [zero; 2];
+        let mut u = [F::<L>::zero(); 2];
         if past.any() {
             u[0] = self.rng.f32_in(past);
-            if both {
+            if dims == Dims::Both {
                 u[1] = self.rng.f32_in(past);
             }
         }
-        if !within.any() {
-            return u;
-        }
-        let v = match self.kind {
-            SamplerKind::Sobol if self.kept == Some(slot) => {
-                self.kept = None;
-                [0, 1].map(|c| F::<L>::from_fn(|l| self.cache[8 * c + l]))
-            }
-            SamplerKind::Sobol => self.sobol(slot, dims),
-            _ => self.stratified(slot, dims, within),
-        };
-        [
-            F::<L>::select(within, v[0], u[0]),
-            F::<L>::select(within, v[1], u[1]),
-        ]
+        (within, u)
     }
 
     /// The 2-D pair of `slot` in the lanes of `m`, with `later`'s pair (another slot of
@@ -396,7 +416,7 @@ impl<L: Lanes> Draws<L> {
     }
 
     /// [`Draws::get2_then`] for the Sobol sampler at width eight.
-    #[inline(never)]
+    #[inline(always)]
     fn draw_keeping(&mut self, slot: Slot, later: Slot, m: M<L>) -> [F<L>; 2] {
         debug_assert!(slot != later);
         self.kept = None;
@@ -406,7 +426,7 @@ impl<L: Lanes> Draws<L> {
                 self.cache[8 * c + l] = v.lane(l);
             }
         }
-        let now = self.draw_sampled(slot, Dims::Both, m);
+        let now = self.sobol_lanes(slot, Dims::Both, m);
         self.kept = Some(later);
         now
     }
@@ -449,7 +469,8 @@ impl<L: Lanes> Draws<L> {
     /// ([`VERTEX_DIMS`]): the first components, then the second ones. At width one each
     /// number is a chain of dependent multiplies, which eight lanes of one sample's
     /// dimensions run side by side. Each is bit for bit the number the lanes of eight
-    /// samples make one at a time.
+    /// samples make one at a time. Inline, for the reason [`Draws::sobol_lanes`] is.
+    #[inline(always)]
     fn vertex_numbers(&self, v: i32) -> [f32; 16] {
         use crate::lanes::W8;
         let base = CAMERA_DIMS as i32 + v * PER_VERTEX as i32;
@@ -462,6 +483,12 @@ impl<L: Lanes> Draws<L> {
             .map(sobol::unit::<W8>);
         std::array::from_fn(|k| if k < 8 { a.lane(k) } else { b.lane(k - 8) })
     }
+}
+
+/// Lanes of `m` from `a`, the others from `b`, in each of two components.
+#[inline(always)]
+fn select2<L: Lanes>(m: M<L>, a: [F<L>; 2], b: [F<L>; 2]) -> [F<L>; 2] {
+    [F::<L>::select(m, a[0], b[0]), F::<L>::select(m, a[1], b[1])]
 }
 
 /// The scrambling key of a pixel.
