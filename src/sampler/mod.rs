@@ -20,10 +20,11 @@
 //! Three samplers fill the budget ([`SamplerKind`]): `independent` draws every number from
 //! the sample's xoshiro stream (as all numbers past the budget are drawn); `stratified`
 //! jitters each dimension (and each 2-D pair, on a grid) over the pixel's samples, its
-//! strata shuffled per pixel and dimension; `sobol` takes each 1-D number and 2-D pair
-//! from the first two dimensions of an Owen-scrambled Sobol sequence (Burley's, built in
-//! lanes from the `sobol_burley` crate's blocks), scrambled and shuffled per pixel and
-//! dimension (padding, as pbrt-v4's `PaddedSobolSampler`). Each is a function of (seed, pixel, sample index,
+//! strata shuffled per pixel and dimension; `sobol` takes each 2-D pair, the two 1-D
+//! numbers of light choice and lobe together, and the roulette number from the first two
+//! dimensions of an Owen-scrambled Sobol sequence (Burley's, built in lanes from the
+//! `sobol_burley` crate's blocks), scrambled and shuffled per pixel and sequence (padding,
+//! as pbrt-v4's `PaddedSobolSampler`). Each is a function of (seed, pixel, sample index,
 //! dimension) and, for `stratified`, of the sample count, so the image depends on nothing
 //! else: not on threads, tiles or backend.
 
@@ -125,7 +126,25 @@ pub enum Slot {
     Roulette,
 }
 
+/// The Sobol sampler's sequences in a vertex, by the first dimension of each: one per 2-D
+/// pair, one whose two dimensions are the light choice's and the lobe's numbers, one whose
+/// first is the roulette number.
+const SEQUENCES: [u32; 4] = [0, 1, 4, 6];
+
 impl Slot {
+    /// The slot's Sobol sequence in its vertex (an index into [`SEQUENCES`]; the camera's
+    /// pair is a sequence of its own) and which of the sequence's two dimensions the
+    /// slot's first number is.
+    fn sequence(self) -> (usize, usize) {
+        match self {
+            Slot::Camera | Slot::LightChoice => (0, 0),
+            Slot::BsdfLobe => (0, 1),
+            Slot::LightPoint => (1, 0),
+            Slot::BsdfDir => (2, 0),
+            Slot::Roulette => (3, 0),
+        }
+    }
+
     /// The slot's first dimension within its vertex, and whether it is a 2-D pair.
     fn offset(self) -> (u32, bool) {
         match self {
@@ -152,34 +171,30 @@ pub struct Draws<L: Lanes> {
     pub(crate) key: I<L>,
     pub(crate) index: I<L>,
     pub(crate) vertex: I<L>,
-    /// Sobol numbers made ahead of their draws. At width one: every number of vertex
-    /// `cached` (see [`Draws::vertex_numbers`]), first components then second ones. At
+    /// Sobol numbers made ahead of their draws. At width one: the numbers of batch
+    /// `cached` (see [`Draws::batch_numbers`]), first components then second ones. At
     /// width eight: the pair of slot `kept`, one lane each (see [`Draws::get2_then`]).
     cache: [f32; 16],
     cached: i32,
     kept: Option<Slot>,
 }
 
-/// The dimensions a one-lane sample makes at once for a vertex, one lane each: the
-/// vertex's five slots (by their offset in the vertex), then the camera's pair
-/// (dimension 0, read only from vertex 0's batch, just before that vertex); the last two
-/// lanes repeat the first.
-const VERTEX_DIMS: [u32; 8] = [0, 1, 3, 4, 6, CAMERA_LANE_DIM, 0, 0];
-
-/// [`VERTEX_DIMS`]' stand-in for the camera's lane (its dimension is absolute).
-const CAMERA_LANE_DIM: u32 = u32::MAX;
-
-/// The lane of [`VERTEX_DIMS`] that makes `slot`'s numbers.
-const fn vertex_lane(slot: Slot) -> usize {
+/// A one-lane sample makes its Sobol numbers eight sequences at a time, one lane each
+/// ([`Draws::batch_numbers`]): in order the camera's, then each vertex's four
+/// ([`SEQUENCES`]), so that one pass serves two vertices. Where `slot`'s sequence at vertex
+/// `v` is in that order, and which of its dimensions the slot's first number is.
+fn batch_position(v: i32, slot: Slot) -> (i32, usize) {
     match slot {
-        Slot::LightChoice => 0,
-        Slot::LightPoint => 1,
-        Slot::BsdfLobe => 2,
-        Slot::BsdfDir => 3,
-        Slot::Roulette => 4,
-        Slot::Camera => 5,
+        Slot::Camera => (0, 0),
+        _ => {
+            let (sequence, component) = slot.sequence();
+            (1 + SEQUENCES.len() as i32 * v + sequence as i32, component)
+        }
     }
 }
+
+/// Sequences in a one-lane sample's batch.
+const BATCH: i32 = 8;
 
 impl<L: Lanes> Draws<L> {
     /// The draws of sample `index` of pixel `pixel`, `at(l)` in lane `l`, starting at the
@@ -239,23 +254,23 @@ impl<L: Lanes> Draws<L> {
         self.kept = None;
     }
 
-    /// Makes vertex `v`'s numbers ahead of its first draw (one lane, Sobol): called once a
-    /// path goes on, so that their chain of hashes overlaps the tracing of the next ray
-    /// instead of holding up the vertex's first draw. Changes no number.
+    /// Makes vertex `v`'s first numbers ahead of its first draw (one lane, Sobol): called
+    /// once a path goes on, so that their chain of hashes overlaps the tracing of the next
+    /// ray instead of holding up the vertex's first draw. Changes no number.
     #[inline(always)]
     pub fn prepare(&mut self, v: I<L>) {
         if L::N == 1 && self.kind == SamplerKind::Sobol && v.lane(0) < VERTICES {
-            self.cache_vertex(v.lane(0));
+            self.cache_batch(batch_position(v.lane(0), Slot::LightChoice).0 / BATCH);
         }
     }
 
-    /// Fills the one-lane cache with vertex `v`'s numbers, unless it holds them.
+    /// Fills the one-lane cache with batch `b`'s numbers, unless it holds them.
     #[inline(always)]
-    fn cache_vertex(&mut self, v: i32) {
-        if self.cached != v {
-            let numbers = self.vertex_numbers(v);
+    fn cache_batch(&mut self, b: i32) {
+        if self.cached != b {
+            let numbers = self.batch_numbers(b);
             self.cache = numbers;
-            self.cached = v;
+            self.cached = b;
         }
     }
 
@@ -326,7 +341,7 @@ impl<L: Lanes> Draws<L> {
                 self.vertex.lane(0)
             };
             if v < VERTICES {
-                return self.vertex_draw(v, slot, dims);
+                return self.batch_draw(v, slot, dims);
             }
         }
         if L::N > 1 && self.kind == SamplerKind::Sobol {
@@ -336,17 +351,21 @@ impl<L: Lanes> Draws<L> {
     }
 
     /// A one-lane sample's Sobol numbers of `slot` at vertex `v` (within the budget), from
-    /// the vertex's numbers, made at once ([`Draws::vertex_numbers`]).
+    /// its batch's, made at once ([`Draws::batch_numbers`]).
     #[inline(always)]
-    fn vertex_draw(&mut self, v: i32, slot: Slot, dims: Dims) -> [F<L>; 2] {
-        self.cache_vertex(v);
-        let l = vertex_lane(slot);
+    fn batch_draw(&mut self, v: i32, slot: Slot, dims: Dims) -> [F<L>; 2] {
+        let (position, component) = batch_position(v, slot);
+        self.cache_batch(position / BATCH);
+        let l = (position % BATCH) as usize;
         let second = if dims == Dims::Both {
             self.cache[8 + l]
         } else {
             0.0
         };
-        [F::<L>::splat(self.cache[l]), F::<L>::splat(second)]
+        [
+            F::<L>::splat(self.cache[8 * component + l]),
+            F::<L>::splat(second),
+        ]
     }
 
     /// [`Draws::draw`] for the stratified sampler, and for the Sobol sampler at width one
@@ -436,17 +455,31 @@ impl<L: Lanes> Draws<L> {
     fn dim(&self, slot: Slot) -> I<L> {
         match slot {
             Slot::Camera => I::<L>::splat(0),
-            _ => self
-                .vertex
-                .wrapping_mul(I::<L>::splat(PER_VERTEX as i32))
-                .wrapping_add(I::<L>::splat((CAMERA_DIMS + slot.offset().0) as i32)),
+            _ => self.vertex_dim(slot.offset().0),
         }
+    }
+
+    /// Dimension `offset` of each lane's vertex.
+    #[inline(always)]
+    fn vertex_dim(&self, offset: u32) -> I<L> {
+        self.vertex
+            .wrapping_mul(I::<L>::splat(PER_VERTEX as i32))
+            .wrapping_add(I::<L>::splat((CAMERA_DIMS + offset) as i32))
     }
 
     /// The Sobol numbers of `slot` in every lane (meaningless in lanes past the budget).
     #[inline(always)]
     fn sobol(&self, slot: Slot, dims: Dims) -> [F<L>; 2] {
-        let seed = sobol::seed::<L>(self.key, self.dim(slot));
+        let (sequence, component) = slot.sequence();
+        let dim = match slot {
+            Slot::Camera => I::<L>::splat(0),
+            _ => self.vertex_dim(SEQUENCES[sequence]),
+        };
+        let seed = sobol::seed::<L>(self.key, dim);
+        if component == 1 {
+            let [_, second] = sobol::sample::<L>(self.index, seed, Dims::Both);
+            return [sobol::unit::<L>(second), F::<L>::zero()];
+        }
         sobol::sample::<L>(self.index, seed, dims).map(sobol::unit::<L>)
     }
 
@@ -465,18 +498,21 @@ impl<L: Lanes> Draws<L> {
 }
 
 impl<L: Lanes> Draws<L> {
-    /// The Sobol numbers of vertex `v` of a one-lane sample, made eight lanes at a time
-    /// ([`VERTEX_DIMS`]): the first components, then the second ones. At width one each
-    /// number is a chain of dependent multiplies, which eight lanes of one sample's
-    /// dimensions run side by side. Each is bit for bit the number the lanes of eight
+    /// The Sobol numbers of batch `b` of a one-lane sample ([`batch_position`]), made
+    /// eight sequences at a time: the first components, then the second ones. At width one
+    /// each number is a chain of dependent multiplies, which eight lanes of one sample's
+    /// sequences run side by side. Each is bit for bit the number the lanes of eight
     /// samples make one at a time. Inline, for the reason [`Draws::sobol_lanes`] is.
     #[inline(always)]
-    fn vertex_numbers(&self, v: i32) -> [f32; 16] {
+    fn batch_numbers(&self, b: i32) -> [f32; 16] {
         use crate::lanes::W8;
-        let base = CAMERA_DIMS as i32 + v * PER_VERTEX as i32;
-        let dim = I::<W8>::from_fn(|l| match VERTEX_DIMS[l] {
-            CAMERA_LANE_DIM => 0,
-            offset => base + offset as i32,
+        let per_vertex = SEQUENCES.len() as i32;
+        let dim = I::<W8>::from_fn(|l| match BATCH * b + l as i32 {
+            0 => 0,
+            position => {
+                let (v, sequence) = ((position - 1) / per_vertex, (position - 1) % per_vertex);
+                (CAMERA_DIMS + SEQUENCES[sequence as usize]) as i32 + v * PER_VERTEX as i32
+            }
         });
         let seed = sobol::seed::<W8>(I::<W8>::splat(self.key.lane(0)), dim);
         let [a, b] = sobol::sample::<W8>(I::<W8>::splat(self.index.lane(0)), seed, Dims::Both)

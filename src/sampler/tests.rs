@@ -61,6 +61,28 @@ fn sobol_pairs_are_02_nets() {
     }
 }
 
+/// The light choice's and the lobe's numbers, the two dimensions of one Sobol sequence,
+/// are a (0,2)-net together, as a pair is.
+#[test]
+fn sobol_one_dimensional_numbers_pair_up() {
+    let s = Sampler::new(SamplerKind::Sobol, 4, 1);
+    for vertex in [0, 1, VERTICES - 1] {
+        let points: Vec<[f32; 2]> = (0..256u64)
+            .map(|i| {
+                let mut d = Draws::<W1>::new(&s, |_| (31, i));
+                d.set_vertex(vertex);
+                [
+                    d.get1(Slot::LightChoice, true),
+                    d.get1(Slot::BsdfLobe, true),
+                ]
+            })
+            .collect();
+        for m in 0..=8 {
+            assert!(is_02_net(&points[..1 << m]), "v{vertex} m {m}");
+        }
+    }
+}
+
 /// Sobol 1-D numbers: each run of 2^m holds one point in each interval of length 2^-m.
 #[test]
 fn sobol_numbers_are_stratified() {
