@@ -81,7 +81,7 @@ impl Packed for Draws<W8> {
         for d in [cur, next] {
             d.kind = self.kind;
             d.strata = self.strata;
-            d.forget_kept();
+            d.forget_ahead();
         }
     }
 }

@@ -177,6 +177,11 @@ pub struct Draws<L: Lanes> {
     cache: [f32; 16],
     cached: i32,
     kept: Option<Slot>,
+    /// At width eight (Sobol): the seeds of the vertex's next-event and BSDF sequences
+    /// ([`SEEDED`]), made when the vertex is set, so that their hashes run while the hit is
+    /// shaded instead of in the chain of the draws that read them. `None` until then, and
+    /// in packets lanes moved into.
+    seeds: Option<[I<L>; 2]>,
 }
 
 /// A one-lane sample makes its Sobol numbers eight sequences at a time, one lane each
@@ -192,6 +197,9 @@ fn batch_position(v: i32, slot: Slot) -> (i32, usize) {
         }
     }
 }
+
+/// The slots whose seeds a vertex at width eight makes when it is set ([`Draws::seeds`]).
+const SEEDED: [Slot; 2] = [Slot::LightPoint, Slot::BsdfDir];
 
 /// Sequences in a one-lane sample's batch.
 const BATCH: i32 = 8;
@@ -227,6 +235,7 @@ impl<L: Lanes> Draws<L> {
             cache: [0.0; 16],
             cached: i32::MIN,
             kept: None,
+            seeds: None,
         }
     }
 
@@ -245,13 +254,16 @@ impl<L: Lanes> Draws<L> {
     pub fn set_vertex(&mut self, v: I<L>) {
         self.vertex = v;
         self.kept = None;
+        self.seeds = (L::N > 1 && self.kind == SamplerKind::Sobol)
+            .then(|| SEEDED.map(|slot| self.sequence_seed(slot)));
     }
 
-    /// Drops the pair kept for a later draw ([`Draws::get2_then`]), which lanes moved
-    /// from other packets do not share.
+    /// Drops what was made ahead for the vertex (the pair kept for a later draw, the
+    /// seeds), which lanes moved from other packets do not share.
     #[inline(always)]
-    pub(crate) fn forget_kept(&mut self) {
+    pub(crate) fn forget_ahead(&mut self) {
         self.kept = None;
+        self.seeds = None;
     }
 
     /// Makes vertex `v`'s first numbers ahead of its first draw (one lane, Sobol): called
@@ -467,15 +479,24 @@ impl<L: Lanes> Draws<L> {
             .wrapping_add(I::<L>::splat((CAMERA_DIMS + offset) as i32))
     }
 
+    /// The seed of `slot`'s Sobol sequence at each lane's vertex.
+    #[inline(always)]
+    fn sequence_seed(&self, slot: Slot) -> I<L> {
+        let dim = match slot {
+            Slot::Camera => I::<L>::splat(0),
+            _ => self.vertex_dim(SEQUENCES[slot.sequence().0]),
+        };
+        sobol::seed::<L>(self.key, dim)
+    }
+
     /// The Sobol numbers of `slot` in every lane (meaningless in lanes past the budget).
     #[inline(always)]
     fn sobol(&self, slot: Slot, dims: Dims) -> [F<L>; 2] {
-        let (sequence, component) = slot.sequence();
-        let dim = match slot {
-            Slot::Camera => I::<L>::splat(0),
-            _ => self.vertex_dim(SEQUENCES[sequence]),
+        let component = slot.sequence().1;
+        let seed = match (self.seeds, SEEDED.iter().position(|&s| s == slot)) {
+            (Some(seeds), Some(k)) => seeds[k],
+            _ => self.sequence_seed(slot),
         };
-        let seed = sobol::seed::<L>(self.key, dim);
         if component == 1 {
             let [_, second] = sobol::sample::<L>(self.index, seed, Dims::Both);
             return [sobol::unit::<L>(second), F::<L>::zero()];
