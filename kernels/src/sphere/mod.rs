@@ -281,11 +281,18 @@ impl Spheres {
         let r = Pre::new(ray).splat();
         let tmax = f32x8::splat(ray.tmax);
         let compact = match &self.bvh {
-            Some(bvh) => bvh.occluded_wide(ray),
+            Some(bvh) => occluded_wide_tree(bvh, *ray),
             None => occluded_wide_list(&self.compact, &r, tmax),
         };
         compact || occluded_wide_list(&self.huge, &r, tmax)
     }
+}
+
+/// [`Spheres::occluded_wide`] through the hierarchy, out of line and by value: the walk
+/// needs the ray in memory, and only this copy of it goes there.
+#[inline(never)]
+fn occluded_wide_tree(bvh: &Bvh, ray: Ray) -> bool {
+    bvh.occluded_wide(&ray)
 }
 
 /// For a sphere that should be stored as huge (see [`Spheres::push_f64`]), its anchor `p`,
