@@ -65,6 +65,12 @@ point = [0.0, 0.0, 0.0]
 normal = [0.0, 1.0, 0.0]
 material = "matte"
 
+# A wall through the big light, its centre behind: in front, only its cap can be seen.
+[[plane]]
+point = [0.0, 0.0, -0.5]
+normal = [0.0, 0.0, 1.0]
+material = "matte"
+
 [[sphere]]
 centre = [-1.0, 0.4, 0.0]
 radius = 0.4
@@ -241,21 +247,25 @@ fn eight_lane_bsdfs_match_one_lane() {
     }
 }
 
-/// Choosing a light, sampling it from points outside and inside it, its density, its
-/// emission and the offset bound of its points: each lane as alone.
+/// Choosing a light, sampling it from points outside and inside it, in front of the wall
+/// that cuts the big one and on that wall, its density, its emission and the offset bound
+/// of its points: each lane as alone.
 #[test]
 fn eight_lane_light_sampling_matches_one_lane() {
     let scene = scene();
     let lights = scene.lights();
     assert_eq!(lights.len(), 2);
     let big = lights.get(1);
+    assert_eq!(big.cuts.len(), 1, "the wall cuts the big light");
     let mut rng = Rng::seeded(5);
+    let mut capped = 0;
     for round in 0..3000 {
         let x: [Vec3; 8] = std::array::from_fn(|l| match l % 4 {
             // Inside the big light.
             0 => big.centre.as_vec3() + unit(&mut rng) * (big.radius as f32 * 0.9 * rng.f32()),
-            // Near the small one.
-            1 => Vec3::new(0.5, 2.2, 0.5) + unit(&mut rng) * 0.2,
+            // Near the small one, or on the wall.
+            1 if l < 4 => Vec3::new(0.5, 2.2, 0.5) + unit(&mut rng) * 0.2,
+            1 => Vec3::new(rng.f32() * 4.0 - 2.0, rng.f32() * 2.5, -0.5),
             _ => Vec3::new(
                 rng.f32() * 4.0 - 2.0,
                 rng.f32() * 2.5,
@@ -288,8 +298,11 @@ fn eight_lane_light_sampling_matches_one_lane() {
             at.f("pdf()", pdf8, lights.pdf::<W1>(j1, v1(x[l]), s1.point));
             at.f("point_errs", err8, lights.point_errs::<W1>(j1, s1.point));
             at.v("emission()", le8, crate::light::emission::<W1>(lights, j1));
+            let (_, h) = lights.cap_seen_from::<W1>(j1, x[l].as_dvec3().into());
+            capped += (j1 == 1 && h > 0.0) as u32;
         }
     }
+    assert!(capped > 1000, "{capped} lanes sampled the cap");
 }
 
 /// Camera rays, their density, and points seen by the camera (in view, behind it, beside

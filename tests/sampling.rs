@@ -463,6 +463,135 @@ fn sphere_light_sampling_fits_from_outside_and_inside() {
     }
 }
 
+/// Where the ray `x + t w` first meets the sphere (c, r), if it does.
+fn first_hit(x: DVec3, w: DVec3, c: DVec3, r: f64) -> Option<DVec3> {
+    let f = x - c;
+    let b = f.dot(w);
+    let disc = b * b - (f.dot(f) - r * r);
+    (disc >= 0.0 && -b - disc.sqrt() > 0.0).then(|| x + w * (-b - disc.sqrt()))
+}
+
+/// Behind an opaque plane through a sphere light, points see only the cap in front: the
+/// cap's samples are uniform over what can be seen, each reports `pdf()`, lies on the sphere
+/// and in front of the plane; and cap sampling estimates the same irradiance as cone
+/// sampling with the plane's shadow, within 4 standard errors (the cut hides nothing the
+/// plane does not). The directions' chi-square runs where the whole cap faces `x`: where
+/// the sphere's silhouette is in view, the density's singularity along it defeats the
+/// quadrature of the bins, and the irradiance is the check.
+#[test]
+fn cut_sphere_light_sampling_sees_what_the_plane_lets_through() {
+    let smallpt = DVec3::new(50.0, 681.33, 81.6);
+    let ceiling = (DVec3::new(0.0, 81.6, 0.0), DVec3::new(0.0, -1.0, 0.0));
+    let buried = (
+        DVec3::new(0.0, 1.0, 0.0),
+        1.0,
+        (DVec3::new(0.0, 0.25, 0.0), DVec3::Y),
+    );
+    let mut fitted = 0;
+    for ((c, r, plane), x) in [
+        // smallpt's light from the back wall and from the floor below it.
+        ((smallpt, 600.0, ceiling), Vec3::new(50.0, 40.0, 0.5)),
+        ((smallpt, 600.0, ceiling), Vec3::new(60.0, 0.5, 90.0)),
+        // A light buried to 3/4 of its radius, from far below and from beside it.
+        (buried, Vec3::new(0.3, -3.0, 0.2)),
+        (buried, Vec3::new(1.5, 0.1, 0.3)),
+    ] {
+        let uncut = Lights::new(&[LightDesc::new(0, c, r, Vec3::ONE)], 1);
+        let mut lights = uncut.clone();
+        lights.cut_by(&[plane]);
+        let (p0, n) = plane;
+        let side = |y: DVec3| (y - p0).dot(n) * (x.as_dvec3() - p0).dot(n) >= 0.0;
+        let (cap_axis, cap_height) = lights.cap_seen_from::<W1>(0, x.as_dvec3().into());
+        assert!(cap_height > 0.0, "x sees the light through the cut");
+        let cut = lights.get(0).cuts[0];
+        assert_eq!((DVec3::from(cap_axis), cap_height), (cut.axis, cut.height));
+        // The cone of directions to the cap around the one to its apex, bounded on a grid
+        // of cap points, and whether all of them face x.
+        let dir = |y: DVec3| (y - x.as_dvec3()).normalize();
+        let towards = dir(c + cut.axis * r);
+        let (t, b) = cut.axis.any_orthonormal_pair();
+        let (mut zmin, mut faces) = (1.0f64, true);
+        for i in 0..=64 {
+            let z = 1.0 - cut.height * i as f64 / 64.0;
+            for k in 0..64 {
+                let phi = TAU * k as f64 / 64.0;
+                let s = (1.0 - z * z).max(0.0).sqrt();
+                let normal = cut.axis * z + (t * phi.cos() + b * phi.sin()) * s;
+                let y = c + normal * r;
+                zmin = zmin.min(dir(y).dot(towards));
+                faces &= normal.dot(x.as_dvec3() - y) > 0.0;
+            }
+        }
+        let axis = dir(c).as_vec3();
+        if faces {
+            let z = fit_range(
+                towards.as_vec3(),
+                (zmin - 0.05 * (1.0 - zmin)).max(-1.0),
+                N,
+                30,
+                16,
+                |rng| light_sample(&lights, x, [rng.f32(), rng.f32()]).map(|s| s.1),
+                |w| {
+                    first_hit(x.as_dvec3(), w.as_dvec3(), c, r)
+                        .filter(|&y| side(y))
+                        .map_or(0.0, |y| light_pdf(&lights, x, y.as_vec3()) as f64)
+                },
+            );
+            println!("cut light r={r} at {c:?} from {x:?}: z = {z:.2}");
+            assert!(z < 4.0, "z = {z}");
+            fitted += 1;
+        }
+        // Irradiance at x (a normal toward the light) by both samplers.
+        let estimate = |lights: &Lights, seed: u64| {
+            let mut rng = Rng::seeded(seed);
+            let (mut s1, mut s2) = (0.0f64, 0.0f64);
+            for _ in 0..N {
+                let e = match light_sample(lights, x, [rng.f32(), rng.f32()]) {
+                    Some((y, wi, pdf)) if side(y.as_dvec3()) => wi.dot(axis).max(0.0) / pdf,
+                    _ => 0.0,
+                } as f64;
+                s1 += e;
+                s2 += e * e;
+            }
+            let mean = s1 / N as f64;
+            (mean, ((s2 / N as f64 - mean * mean) / N as f64).sqrt())
+        };
+        let (cap, se_cap) = estimate(&lights, 8);
+        let (cone, se_cone) = estimate(&uncut, 9);
+        println!("  irradiance: cap {cap} ± {se_cap}, cone {cone} ± {se_cone}");
+        assert!(
+            cap > 0.0 && se_cap < se_cone,
+            "the cut must lower the noise"
+        );
+        assert!(
+            (cap - cone).abs() <= 4.0 * (se_cap * se_cap + se_cone * se_cone).sqrt(),
+            "cap {cap} ± {se_cap} against cone {cone} ± {se_cone}"
+        );
+        let mut rng = Rng::seeded(4);
+        for _ in 0..1000 {
+            let Some((point, _, pdf)) = light_sample(&lights, x, [rng.f32(), rng.f32()]) else {
+                continue;
+            };
+            let p = light_pdf(&lights, x, point);
+            assert!((pdf - p).abs() <= 1e-3 * p, "{pdf} vs {p}");
+            assert!(((point.as_dvec3() - c).length() - r).abs() < 1e-5 * (1.0 + r));
+            assert!((point.as_dvec3() - p0).dot(n).abs() < 1e-4 || side(point.as_dvec3()));
+        }
+    }
+    assert_eq!(fitted, 3, "the cases whose whole cap faces the point");
+    // Deep caps, and points near a cap, keep cone sampling.
+    let (c, r, plane) = buried;
+    let mut lights = Lights::new(&[LightDesc::new(0, c, r, Vec3::ONE)], 1);
+    lights.cut_by(&[plane, (c, DVec3::Y), (DVec3::new(0.0, 0.0, -0.5), DVec3::Z)]);
+    assert_eq!(
+        lights.get(0).cuts.len(),
+        1,
+        "only the shallow cap is sampled by area"
+    );
+    let near = DVec3::new(0.9, 0.2, 0.0);
+    assert_eq!(lights.cap_seen_from::<W1>(0, near.into()).1, 0.0);
+}
+
 /// Glass reflects with the Fresnel reflectance (exact, or Schlick's for smallpt's glass) and
 /// refracts by Snell's law.
 #[test]

@@ -6,6 +6,14 @@
 //! f64); from inside, points are drawn uniformly over the sphere's area. Emitters are
 //! two-sided: every point of the sphere emits `emission` in every direction.
 //!
+//! Planes are infinite and opaque, so where one cuts a light's sphere, a point in front of
+//! it sees at most the cap in front ([`Cut`]): smallpt's light, a radius-600 sphere whose
+//! cap 0.27 deep pokes through the ceiling, fills 1.4 % of its cone as seen from the back
+//! wall. From such a point, points are drawn uniformly over the cap's area where that beats
+//! the cone: where the cap is shallow (at most a quarter of the radius deep, so nearly
+//! flat) and the point at least twice the cap's radius from the cap's rim centre (so
+//! distance and angle vary little over it).
+//!
 //! The scene describes its lights ([`LightDesc`]); this module knows nothing of scenes.
 
 use std::f64::consts::PI;
@@ -67,7 +75,58 @@ pub struct SphereLight {
     pub outward_only: bool,
     /// The offset bound of points on it.
     pub err: PointErr,
+    /// The opaque planes that cut it, smallest cap first.
+    pub cuts: Vec<Cut>,
     inv_radius: f64,
+}
+
+/// An opaque plane through a light's sphere, seen from the side away from the centre:
+/// from a point strictly in front of it, every other point of the sphere is behind the
+/// plane, so only the cap `axis · (y - centre) >= r (1 - height)` can be seen.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Cut {
+    /// The plane's unit normal on the cap's side.
+    pub axis: DVec3,
+    /// `axis · p` for the points `p` of the plane.
+    pub offset: f64,
+    /// The cap's height over the radius, in (0, 1/4].
+    pub height: f64,
+    /// The centre of the cap's rim, on the plane.
+    pub rim_centre: DVec3,
+    /// The square of twice the rim's radius: the cap is sampled from no nearer.
+    pub reach2: f64,
+}
+
+/// The deepest cap, over the radius, sampled by area.
+const MAX_CAP_HEIGHT: f64 = 0.25;
+
+impl SphereLight {
+    /// The cuts of this light by the planes (point, normal) given, of caps shallow enough
+    /// to be sampled by area.
+    fn cuts_by(&self, planes: &[(DVec3, DVec3)]) -> Vec<Cut> {
+        let r = self.radius;
+        let mut cuts = Vec::new();
+        for &(p, n) in planes {
+            let n = n.normalize();
+            // Signed distance of the centre; the cap lies on the other side.
+            let sd = n.dot(self.centre - p);
+            let height = (r - sd.abs()) / r;
+            if !(height > 0.0 && height <= MAX_CAP_HEIGHT) {
+                continue;
+            }
+            let axis = if sd > 0.0 { -n } else { n };
+            let rim_radius2 = r * r * height * (2.0 - height);
+            cuts.push(Cut {
+                axis,
+                offset: axis.dot(p),
+                height,
+                rim_centre: self.centre + axis * (r - r * height),
+                reach2: 4.0 * rim_radius2,
+            });
+        }
+        cuts.sort_by(|a, b| a.height.total_cmp(&b.height));
+        cuts
+    }
 }
 
 impl SphereLight {
@@ -99,6 +158,8 @@ pub struct Lights {
     cdf: Vec<u32>,
     /// Light index of each sphere (`u32::MAX` for spheres that do not emit).
     of_sphere: Vec<u32>,
+    /// The most cuts of any light.
+    max_cuts: usize,
 }
 
 pub fn luminance(c: Vec3) -> f32 {
@@ -150,6 +211,7 @@ impl Lights {
                 area_pdf: (pmf / (4.0 * PI * d.radius * d.radius)) as f32,
                 outward_only: d.outward_only,
                 err: d.err,
+                cuts: Vec::new(),
                 inv_radius: 1.0 / d.radius,
             });
             acc += u;
@@ -159,6 +221,16 @@ impl Lights {
             list,
             cdf,
             of_sphere,
+            max_cuts: 0,
+        }
+    }
+
+    /// Records where the opaque planes (point, unit normal) given cut the lights, so that
+    /// sampling skips what they hide.
+    pub fn cut_by(&mut self, planes: &[(DVec3, DVec3)]) {
+        for l in &mut self.list {
+            l.cuts = l.cuts_by(planes);
+            self.max_cuts = self.max_cuts.max(l.cuts.len());
         }
     }
 

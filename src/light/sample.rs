@@ -9,7 +9,9 @@
 
 use std::f64::consts::{PI, TAU};
 
-use super::{Lights, SELECT_UNITS, SphereLight};
+use glam::DVec3;
+
+use super::{Cut, Lights, SELECT_UNITS, SphereLight};
 use crate::lanes::{
     D, F, I, Int, Lanes, M, Mask, Real, V, V3, VD, lanes, lanes64, math, narrow3, widen3,
 };
@@ -51,6 +53,21 @@ fn field32<L: Lanes>(lights: &Lights, j: I<L>, f: impl Fn(&SphereLight) -> f32) 
         return F::<L>::splat(f(lights.get(j0 as usize)));
     }
     lanes::<L>(|l| f(lights.get(j.lane(l) as usize)))
+}
+
+/// One field of each lane's light's `k`-th cut, 0 for lights with fewer cuts.
+#[inline(always)]
+fn cut_field<L: Lanes>(lights: &Lights, j: I<L>, k: usize, g: impl Fn(&Cut) -> f64) -> D<L> {
+    field64::<L>(lights, j, |l| l.cuts.get(k).map_or(0.0, &g))
+}
+
+#[inline(always)]
+fn cut_vec<L: Lanes>(lights: &Lights, j: I<L>, k: usize, g: impl Fn(&Cut) -> DVec3) -> VD<L> {
+    V3::new(
+        cut_field::<L>(lights, j, k, |c| g(c).x),
+        cut_field::<L>(lights, j, k, |c| g(c).y),
+        cut_field::<L>(lights, j, k, |c| g(c).z),
+    )
 }
 
 /// Each lane's light's centre.
@@ -107,10 +124,33 @@ impl Lights {
         })
     }
 
+    /// The cap through which each lane's `x` sees its light `j`, if it is in front of a
+    /// [`Cut`] and far enough from it (the cut of smallest cap): its axis and its height
+    /// over the radius, height 0 where `x` sees the light through no cut. Points within
+    /// rounding of a plane (on it, as its own surface points are) see through no cut.
+    #[inline(always)]
+    pub fn cap_seen_from<L: Lanes>(&self, j: I<L>, x: VD<L>) -> (VD<L>, D<L>) {
+        let zero = D::<L>::zero();
+        let (mut axis, mut height) = (V3::new(zero, zero, zero), zero);
+        let scale = x.abs().max_element();
+        for k in 0..self.max_cuts {
+            let f = |g: fn(&Cut) -> f64| cut_field::<L>(self, j, k, g);
+            let a = cut_vec::<L>(self, j, k, |c| c.axis);
+            let (offset, h) = (f(|c| c.offset), f(|c| c.height));
+            let front = (a.dot(x) - offset).gt(D::<L>::splat(1e-5) * (scale + offset.abs()));
+            let rim = cut_vec::<L>(self, j, k, |c| c.rim_centre);
+            let far = (x - rim).length_squared().ge(f(|c| c.reach2));
+            let take = front & far & h.gt(zero) & height.eq(zero);
+            axis = V3::select(take, a, axis);
+            height = D::<L>::select(take, h, height);
+        }
+        (axis, height)
+    }
+
     /// Samples light `j` of each lane as seen from `x`: uniformly in the cone the sphere
     /// subtends from outside it (pbrt's construction, the point built from the sampled cone
-    /// angle), uniformly over its area from inside. A point never samples the light it
-    /// lies on.
+    /// angle), uniformly over the cap's area from in front of a cut, uniformly over its
+    /// area from inside. A point never samples the light it lies on.
     #[inline(always)]
     pub fn sample<L: Lanes>(&self, j: I<L>, x: V<L>, u: [F<L>; 2]) -> LightPoint<L> {
         let c = centre::<L>(self, j);
@@ -125,8 +165,11 @@ impl Lights {
         let (sp, cp) = math::sin_cos(F::<L>::splat(std::f32::consts::TAU) * u[1]);
         let (sp, cp) = (L::widen(sp), L::widen(cp));
         let outside = dc.gt(r);
+        let (axis, h) = self.cap_seen_from::<L>(j, x64);
+        let capped = outside & h.gt(D::<L>::zero());
+        let coned = outside & !capped;
         let mut s = Cone::<L>::default();
-        if outside.any() {
+        if coned.any() {
             s = cone::<L>(ConeIn {
                 x: x64,
                 c,
@@ -140,16 +183,22 @@ impl Lights {
                 cp,
             });
         }
+        if capped.any() {
+            let a = cap::<L>(CapIn {
+                c,
+                r,
+                x: x64,
+                axis,
+                h,
+                u0,
+                sp,
+                cp,
+            });
+            s = Cone::select(capped, a, s);
+        }
         let inside = !outside;
         if inside.any() {
-            let a = area::<L>(c, r, x64, u0, sp, cp);
-            s = Cone {
-                point: V3::select(inside, a.point, s.point),
-                normal: V3::select(inside, a.normal, s.normal),
-                wi: V3::select(inside, a.wi, s.wi),
-                pdf_w: D::<L>::select(inside, a.pdf_w, s.pdf_w),
-                ok: (inside & a.ok) | (outside & s.ok),
-            };
+            s = Cone::select(inside, area::<L>(c, r, x64, u0, sp, cp), s);
         }
         let ok = s.ok
             & !on_surface
@@ -179,20 +228,31 @@ impl Lights {
         let zero = D::<L>::zero();
         let on_surface = ((dc - r).abs() / r).lt(D::<L>::splat(1e-5));
         let outside = dc.gt(r);
+        let (_, h) = self.cap_seen_from::<L>(j, x64);
+        let capped = outside & h.gt(zero);
+        let coned = outside & !capped;
         let mut pdf_w = zero;
-        if outside.any() {
+        if coned.any() {
             let cone = D::<L>::one() / (D::<L>::splat(TAU) * one_minus_cos_cone(r * r, dc2));
-            pdf_w = D::<L>::select(outside, cone, pdf_w);
+            pdf_w = D::<L>::select(coned, cone, pdf_w);
         }
-        let inside = !outside;
-        if inside.any() {
+        // Per unit area of the sphere, `area` of it sampled uniformly: per steradian.
+        let per_area = |area: D<L>| {
             let y64 = widen3::<L>(y);
             let n = (y64 - c) / r;
             let d = y64 - x64;
             let dist2 = d.length_squared();
             let cos_l = n.dot(d).abs() / dist2.sqrt();
-            let area = dist2 / (cos_l * D::<L>::splat(4.0 * PI) * r * r);
-            let area = D::<L>::select(cos_l.gt(zero), area, zero);
+            let pdf = dist2 / (cos_l * area);
+            D::<L>::select(cos_l.gt(zero), pdf, zero)
+        };
+        if capped.any() {
+            let cap = per_area(D::<L>::splat(TAU) * r * r * h);
+            pdf_w = D::<L>::select(capped, cap, pdf_w);
+        }
+        let inside = !outside;
+        if inside.any() {
+            let area = per_area(D::<L>::splat(4.0 * PI) * r * r);
             pdf_w = D::<L>::select(inside, area, pdf_w);
         }
         let pdf_w = D::<L>::select(on_surface, zero, pdf_w);
@@ -208,6 +268,20 @@ struct Cone<L: Lanes> {
     wi: VD<L>,
     pdf_w: D<L>,
     ok: L::MD,
+}
+
+impl<L: Lanes> Cone<L> {
+    /// `a` where `m`, else `b`.
+    #[inline(always)]
+    fn select(m: L::MD, a: Self, b: Self) -> Self {
+        Cone {
+            point: V3::select(m, a.point, b.point),
+            normal: V3::select(m, a.normal, b.normal),
+            wi: V3::select(m, a.wi, b.wi),
+            pdf_w: D::<L>::select(m, a.pdf_w, b.pdf_w),
+            ok: (m & a.ok) | (!m & b.ok),
+        }
+    }
 }
 
 /// What the cone construction reads.
@@ -248,6 +322,45 @@ fn cone<L: Lanes>(k: ConeIn<L>) -> Cone<L> {
         wi,
         pdf_w: one / (D::<L>::splat(TAU) * omc),
         ok: L::MD::from_bool(true),
+    }
+}
+
+/// What the cap construction reads: the sphere, the shading point, the cap's axis and
+/// height over the radius, and the numbers.
+struct CapIn<L: Lanes> {
+    c: VD<L>,
+    r: D<L>,
+    x: VD<L>,
+    axis: VD<L>,
+    h: D<L>,
+    u0: D<L>,
+    sp: D<L>,
+    cp: D<L>,
+}
+
+/// Uniform over the cap's area, from a point in front of its cut: the cosine to the axis is
+/// uniform in [1 - h, 1] (Archimedes: a sphere's area is uniform in height). Points of the
+/// cap facing away from `x` are hidden by the sphere itself: no sample.
+#[inline(always)]
+fn cap<L: Lanes>(k: CapIn<L>) -> Cone<L> {
+    let (one, zero) = (D::<L>::one(), D::<L>::zero());
+    let one_minus_z = k.u0 * k.h;
+    let s = (one_minus_z * (D::<L>::splat(2.0) - one_minus_z))
+        .max(zero)
+        .sqrt();
+    let (t, b) = k.axis.any_orthonormal_pair();
+    let n = k.axis * (one - one_minus_z) + (t * k.cp + b * k.sp) * s;
+    let p = k.c + n * k.r;
+    let d = p - k.x;
+    let dist2 = d.length_squared();
+    let wi = d * (one / dist2.sqrt());
+    let cos_l = -n.dot(wi);
+    Cone {
+        point: p,
+        normal: n,
+        wi,
+        pdf_w: dist2 / (cos_l * D::<L>::splat(TAU) * k.r * k.r * k.h),
+        ok: cos_l.gt(zero),
     }
 }
 

@@ -150,6 +150,7 @@ impl Scene {
             desc,
         };
         scene.lights = Lights::new(&scene.light_descs(), scene.desc.spheres.len());
+        scene.lights.cut_by(&scene.opaque_planes());
         scene.prims = scene.prim_records();
         scene
     }
@@ -192,6 +193,19 @@ impl Scene {
                 err: self.sphere_err[i],
                 ..LightDesc::new(i, s.centre, s.radius, s.emission)
             })
+            .collect()
+    }
+
+    /// The planes light cannot pass (all but glass), as (point, normal), as the kernels
+    /// store them.
+    fn opaque_planes(&self) -> Vec<(DVec3, DVec3)> {
+        let planes = self.geometry.planes();
+        (0..planes.len())
+            .filter(|&j| {
+                let m = self.desc.planes[j].material;
+                !matches!(self.desc.materials[m], Material::Glass { .. })
+            })
+            .map(|j| (planes.point(j).as_dvec3(), planes.normal(j).as_dvec3()))
             .collect()
     }
 
