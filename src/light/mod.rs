@@ -129,22 +129,6 @@ impl SphereLight {
     }
 }
 
-impl SphereLight {
-    /// Density with which a light subpath starts at a given point of the light in a given
-    /// direction, per unit area and steradian (selection included): `cos` (to the normal on
-    /// the emitting face) over π for a light that emits subpaths from its outer face only,
-    /// over 2π for both faces.
-    #[inline]
-    pub fn emission_pdf(&self, cos: f32) -> f32 {
-        let solid = if self.outward_only {
-            std::f32::consts::PI
-        } else {
-            std::f32::consts::TAU
-        };
-        self.area_pdf * cos / solid
-    }
-}
-
 /// Resolution of the light selection: [`Lights::choose`] takes a 24-bit uniform, so the
 /// selection probabilities are multiples of 2⁻²⁴, exactly.
 const SELECT_UNITS: u32 = 1 << 24;

@@ -98,6 +98,23 @@ impl Lights {
         bound::<L>(&PointErrs::gather(|l| &self.get(j.lane(l) as usize).err), y)
     }
 
+    /// Density with which a light subpath starts at a point of each lane's light `j` in a
+    /// direction at `cos` to the normal on the emitting face, per unit area and steradian,
+    /// selection included: `cos` over π for a light that emits subpaths from its outer face
+    /// only, over 2π for both faces.
+    #[inline(always)]
+    pub fn emission_pdf<L: Lanes>(&self, j: I<L>, cos: F<L>) -> F<L> {
+        let area_pdf = field32::<L>(self, j, |l| l.area_pdf);
+        let solid = field32::<L>(self, j, |l| {
+            if l.outward_only {
+                std::f32::consts::PI
+            } else {
+                std::f32::consts::TAU
+            }
+        });
+        area_pdf * cos / solid
+    }
+
     /// A light for each lane of `m`, chosen with the number of the vertex's light-choice
     /// slot ([`Lights::choose`]). With one light the number is not read, so it is not
     /// made either ([`Draws::skip1`]).

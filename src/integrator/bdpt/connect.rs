@@ -31,23 +31,6 @@ pub fn strategy<L: Lanes>(s: I<L>, t: I<L>) -> I<L> {
     (((len - one) * (len + I::<L>::splat(2))) >> 1) + s
 }
 
-/// The density of a light subpath starting at a point of light `j` in a direction at
-/// `cos` to its normal, per unit area and steradian, selection included.
-#[inline(always)]
-fn emission_pdf<L: Lanes>(ctx: Ctx, j: I<L>, cos: F<L>) -> F<L> {
-    let lights = ctx.scene.lights();
-    let light = |l: usize| lights.get(j.lane(l) as usize);
-    let area_pdf = lanes::<L>(|l| light(l).area_pdf);
-    let solid = lanes::<L>(|l| {
-        if light(l).outward_only {
-            std::f32::consts::PI
-        } else {
-            std::f32::consts::TAU
-        }
-    });
-    area_pdf * cos / solid
-}
-
 /// Strategy (0, t): the camera subpath's vertex lies on an emitter. The weighted and the
 /// unweighted contribution, in the lanes of `m`.
 #[inline(always)]
@@ -64,7 +47,7 @@ pub fn emitter<L: Lanes>(ctx: Ctx, v: &CameraVertex<L>, m: M<L>) -> (V<L>, V<L>)
         nee_pdf_w: nee,
         cos_light: v.cos_in,
         dist2: v.dist2,
-        emission_pdf_w: emission_pdf::<L>(ctx, j, v.cos_in),
+        emission_pdf_w: lights.emission_pdf::<L>(j, v.cos_in),
     };
     let w = mis::weight_emitter_hit(ctx.cfg.mis, &v.end.mis, &hit);
     let raw = v.end.beta.mul_v(le);
@@ -89,7 +72,7 @@ pub fn next_event<L: Lanes>(ctx: Ctx, z: &CameraVertex<L>, m: M<L>) -> Contribut
             rev: e.rev_pdf,
             cos: cos_cam,
         },
-        emission_pdf_w: emission_pdf::<L>(ctx, j, cos_light),
+        emission_pdf_w: lights.emission_pdf::<L>(j, cos_light),
         cos_light,
     };
     let w = mis::weight_nee(ctx.cfg.mis, &v.mis, &terms);

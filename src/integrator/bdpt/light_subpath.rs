@@ -80,14 +80,7 @@ pub(super) fn start<L: Lanes>(
     let dir = to_world::<L>(cosine_hemisphere::<L>(draws.get2(Slot::BsdfDir, all)), face);
     let cos_y0 = dir.dot(face);
     let area_pdf = lanes::<L>(|l| light(l).area_pdf);
-    let solid = lanes::<L>(|l| {
-        if light(l).outward_only {
-            std::f32::consts::PI
-        } else {
-            std::f32::consts::TAU
-        }
-    });
-    let emission_pdf_w = area_pdf * cos_y0 / solid;
+    let emission_pdf_w = lights.emission_pdf::<L>(j, cos_y0);
     let ok = cos_y0.gt(F::<L>::zero()) & emission_pdf_w.gt(F::<L>::zero());
     let err = lights.point_errs::<L>(j, y0);
     let emission = crate::light::emission::<L>(lights, j);
