@@ -153,6 +153,24 @@ impl Camera {
         (c - closest).length() > r * (1.0 + 1e-3)
     }
 
+    /// Whether every primary ray starts strictly in front of the plane `n · y = offset`
+    /// (by a relative margin of 1e-5): every corner of the near-plane rectangle (the eye,
+    /// for `near = 0`) does.
+    pub fn starts_in_front_of(&self, n: DVec3, offset: f64) -> bool {
+        let aspect = self.width as f64 / self.height as f64;
+        let (half_w, half_h) = (
+            self.near * self.tan_half * aspect,
+            self.near * self.tan_half,
+        );
+        let centre = self.start_point();
+        [(-1.0, -1.0), (-1.0, 1.0), (1.0, -1.0), (1.0, 1.0)]
+            .iter()
+            .all(|&(a, b)| {
+                let y = centre + self.right * (a * half_w) + self.up * (b * half_h);
+                n.dot(y) - offset > 1e-5 * (y.abs().max_element() + offset.abs())
+            })
+    }
+
     /// Area of the image plane at unit distance from the eye.
     pub fn image_plane_area(&self) -> f64 {
         let aspect = self.width as f64 / self.height as f64;

@@ -257,6 +257,10 @@ fn eight_lane_light_sampling_matches_one_lane() {
     assert_eq!(lights.len(), 2);
     let big = lights.get(1);
     assert_eq!(big.cuts.len(), 1, "the wall cuts the big light");
+    assert!(
+        big.start_cut.is_some(),
+        "light subpaths start on its cap (the tiles' test)"
+    );
     let mut rng = Rng::seeded(5);
     let mut capped = 0;
     for round in 0..3000 {

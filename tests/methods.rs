@@ -25,10 +25,11 @@ const PT_CANNOT: &[&str] = &["caustic.toml"];
 
 /// Scenes where light tracing cannot be expected to converge at a test's sample count, by
 /// design: smallpt's light is a radius-600 sphere above the ceiling of which only a cap of
-/// 2e-4 of its area reaches below it, and light subpaths start uniformly on the sphere, so
+/// 2e-4 of its area reaches below it, and light subpaths start uniformly on the sphere (not
+/// on the cap alone: the top rows of smallpt's camera rays start above the ceiling), so
 /// almost none enters the room and a pixel's estimate is rare spikes (at 4096 spp, 16×12,
 /// a third of the back wall's pixels have received nothing). The stability suite's
-/// `cap_light` case makes the same point; there PT and BDPT are compared with each other.
+/// `cap_light` case, whose camera is below the ceiling, has them start on the cap.
 const LT_CANNOT: &[&str] = &["smallpt.toml", "smallpt-planes.toml"];
 
 #[test]

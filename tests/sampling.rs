@@ -498,7 +498,7 @@ fn cut_sphere_light_sampling_sees_what_the_plane_lets_through() {
     ] {
         let uncut = Lights::new(&[LightDesc::new(0, c, r, Vec3::ONE)], 1);
         let mut lights = uncut.clone();
-        lights.cut_by(&[plane]);
+        lights.cut_by(&[plane], |_| false);
         let (p0, n) = plane;
         let side = |y: DVec3| (y - p0).dot(n) * (x.as_dvec3() - p0).dot(n) >= 0.0;
         let (cap_axis, cap_height) = lights.cap_seen_from::<W1>(0, x.as_dvec3().into());
@@ -582,7 +582,10 @@ fn cut_sphere_light_sampling_sees_what_the_plane_lets_through() {
     // Deep caps, and points near a cap, keep cone sampling.
     let (c, r, plane) = buried;
     let mut lights = Lights::new(&[LightDesc::new(0, c, r, Vec3::ONE)], 1);
-    lights.cut_by(&[plane, (c, DVec3::Y), (DVec3::new(0.0, 0.0, -0.5), DVec3::Z)]);
+    lights.cut_by(
+        &[plane, (c, DVec3::Y), (DVec3::new(0.0, 0.0, -0.5), DVec3::Z)],
+        |_| false,
+    );
     assert_eq!(
         lights.get(0).cuts.len(),
         1,
@@ -790,4 +793,36 @@ fn sample_pdfs_match_pdf_both_ways() {
         }
     }
     assert!(checked > 100_000, "only {checked} samples");
+}
+
+/// Light subpaths start on the cap a plane leaves of a light only where every camera ray
+/// starts in front of that plane, their density then spread over the cap: in
+/// cap_light.toml, not in smallpt-planes.toml, whose top rows start above the ceiling and
+/// see the light's top.
+#[test]
+fn light_subpaths_start_on_the_cap_only_where_every_camera_ray_starts_in_front() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let cap_light = common::load(&dir.join("tests/scenes/cap_light.toml"), 64, 48);
+    let light = cap_light.lights().get(0);
+    let cut = light.start_cut.expect("the camera is below the ceiling");
+    let r = light.radius;
+    assert!((cut.height * r - 0.02).abs() < 1e-9, "{}", cut.height * r);
+    let over_cap = light.area_pdf as f64 * TAU * r * r * cut.height;
+    assert!(
+        (over_cap / light.pmf as f64 - 1.0).abs() < 1e-6,
+        "{over_cap}"
+    );
+    let smallpt = common::load(&dir.join("scenes/smallpt-planes.toml"), 256, 192);
+    let light = smallpt.lights().get(0);
+    assert_eq!(light.start_cut, None);
+    assert_eq!(
+        light.cuts.len(),
+        1,
+        "the light is still sampled over the cap from the room"
+    );
+    let over_sphere = light.area_pdf as f64 * 4.0 * PI * light.radius * light.radius;
+    assert!(
+        (over_sphere / light.pmf as f64 - 1.0).abs() < 1e-6,
+        "{over_sphere}"
+    );
 }

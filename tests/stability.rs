@@ -61,10 +61,7 @@ const CASES: &[Case] = &[
     Case {
         file: "cap_light.toml",
         reference: Reference::Bdpt,
-        cannot: &[(
-            Method::Lt,
-            "light subpaths start uniformly on the radius-50 sphere, and only 2e-4 of its area is the cap below the ceiling: at test sample counts most blocks receive no particle at all",
-        )],
+        cannot: &[],
         pt_skips_tiny_light_image: false,
     },
     Case {

@@ -12,11 +12,13 @@
 //! wall. From such a point, points are drawn uniformly over the cap's area where that beats
 //! the cone: where the cap is shallow (at most a quarter of the radius deep, so nearly
 //! flat) and the point at least twice the cap's radius from the cap's rim centre (so
-//! distance and angle vary little over it).
+//! distance and angle vary little over it). Light subpaths start on the cap of a cut in
+//! front of which every camera ray starts: light leaving the rest of the sphere can never
+//! cross the plane to reach the camera.
 //!
 //! The scene describes its lights ([`LightDesc`]); this module knows nothing of scenes.
 
-use std::f64::consts::PI;
+use std::f64::consts::{PI, TAU};
 
 use glam::{DVec3, Vec3};
 
@@ -24,7 +26,7 @@ use crate::offset::PointErr;
 mod sample;
 
 pub use self::sample::LightPoint;
-pub(crate) use self::sample::emission;
+pub(crate) use self::sample::{cap_normal, emission};
 
 /// A light as the scene describes it.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -69,14 +71,19 @@ pub struct SphereLight {
     /// Selection probability: exactly the probability with which [`Lights::choose`] picks
     /// it (at least 2⁻²⁴, so no light is never chosen).
     pub pmf: f32,
-    /// Selection probability per unit area of its surface, `pmf / (4π r²)`.
+    /// Selection probability per unit area of where light subpaths start on it:
+    /// `pmf / (4π r²)`, or over the area of the cap of `start_cut`.
     pub area_pdf: f32,
     /// See [`LightDesc::outward_only`].
     pub outward_only: bool,
     /// The offset bound of points on it.
     pub err: PointErr,
-    /// The opaque planes that cut it, smallest cap first.
+    /// The opaque planes that cut it in caps shallow enough to be sampled by area,
+    /// smallest cap first.
     pub cuts: Vec<Cut>,
+    /// The cut in front of which every camera ray starts, if any: light subpaths start on
+    /// its cap.
+    pub start_cut: Option<Cut>,
     inv_radius: f64,
 }
 
@@ -89,7 +96,7 @@ pub struct Cut {
     pub axis: DVec3,
     /// `axis · p` for the points `p` of the plane.
     pub offset: f64,
-    /// The cap's height over the radius, in (0, 1/4].
+    /// The cap's height over the radius, in (0, 1].
     pub height: f64,
     /// The centre of the cap's rim, on the plane.
     pub rim_centre: DVec3,
@@ -101,8 +108,8 @@ pub struct Cut {
 const MAX_CAP_HEIGHT: f64 = 0.25;
 
 impl SphereLight {
-    /// The cuts of this light by the planes (point, normal) given, of caps shallow enough
-    /// to be sampled by area.
+    /// The cuts of this light by the planes (point, normal) given, smallest cap first
+    /// (both sides of a plane through the centre).
     fn cuts_by(&self, planes: &[(DVec3, DVec3)]) -> Vec<Cut> {
         let r = self.radius;
         let mut cuts = Vec::new();
@@ -111,18 +118,20 @@ impl SphereLight {
             // Signed distance of the centre; the cap lies on the other side.
             let sd = n.dot(self.centre - p);
             let height = (r - sd.abs()) / r;
-            if !(height > 0.0 && height <= MAX_CAP_HEIGHT) {
+            if height.is_nan() || height <= 0.0 {
                 continue;
             }
-            let axis = if sd > 0.0 { -n } else { n };
-            let rim_radius2 = r * r * height * (2.0 - height);
-            cuts.push(Cut {
-                axis,
-                offset: axis.dot(p),
-                height,
-                rim_centre: self.centre + axis * (r - r * height),
-                reach2: 4.0 * rim_radius2,
-            });
+            for axis in [n, -n] {
+                if axis.dot(self.centre - p) <= 0.0 {
+                    cuts.push(Cut {
+                        axis,
+                        offset: axis.dot(p),
+                        height,
+                        rim_centre: self.centre + axis * (r - r * height),
+                        reach2: 4.0 * r * r * height * (2.0 - height),
+                    });
+                }
+            }
         }
         cuts.sort_by(|a, b| a.height.total_cmp(&b.height));
         cuts
@@ -196,6 +205,7 @@ impl Lights {
                 outward_only: d.outward_only,
                 err: d.err,
                 cuts: Vec::new(),
+                start_cut: None,
                 inv_radius: 1.0 / d.radius,
             });
             acc += u;
@@ -210,10 +220,20 @@ impl Lights {
     }
 
     /// Records where the opaque planes (point, unit normal) given cut the lights, so that
-    /// sampling skips what they hide.
-    pub fn cut_by(&mut self, planes: &[(DVec3, DVec3)]) {
+    /// sampling skips what they hide. `camera_in_front` tells whether every camera ray
+    /// starts strictly in front of a cut.
+    pub fn cut_by(&mut self, planes: &[(DVec3, DVec3)], camera_in_front: impl Fn(&Cut) -> bool) {
         for l in &mut self.list {
-            l.cuts = l.cuts_by(planes);
+            let all = l.cuts_by(planes);
+            l.start_cut = all.iter().find(|&k| camera_in_front(k)).copied();
+            if let Some(k) = l.start_cut {
+                let cap = TAU * l.radius * l.radius * k.height;
+                l.area_pdf = (l.pmf as f64 / cap) as f32;
+            }
+            l.cuts = all
+                .into_iter()
+                .filter(|k| k.height <= MAX_CAP_HEIGHT)
+                .collect();
             self.max_cuts = self.max_cuts.max(l.cuts.len());
         }
     }

@@ -355,18 +355,12 @@ struct CapIn<L: Lanes> {
     cp: D<L>,
 }
 
-/// Uniform over the cap's area, from a point in front of its cut: the cosine to the axis is
-/// uniform in [1 - h, 1] (Archimedes: a sphere's area is uniform in height). Points of the
-/// cap facing away from `x` are hidden by the sphere itself: no sample.
+/// Uniform over the cap's area ([`cap_normal`]), from a point in front of its cut. Points
+/// of the cap facing away from `x` are hidden by the sphere itself: no sample.
 #[inline(always)]
 fn cap<L: Lanes>(k: CapIn<L>) -> Cone<L> {
     let (one, zero) = (D::<L>::one(), D::<L>::zero());
-    let one_minus_z = k.u0 * k.h;
-    let s = (one_minus_z * (D::<L>::splat(2.0) - one_minus_z))
-        .max(zero)
-        .sqrt();
-    let (t, b) = k.axis.any_orthonormal_pair();
-    let n = k.axis * (one - one_minus_z) + (t * k.cp + b * k.sp) * s;
+    let n = cap_normal::<L>(k.axis, k.h, k.u0, [k.sp, k.cp]);
     let p = k.c + n * k.r;
     let d = p - k.x;
     let dist2 = d.length_squared();
@@ -379,6 +373,19 @@ fn cap<L: Lanes>(k: CapIn<L>) -> Cone<L> {
         pdf_w: dist2 / (cos_l * D::<L>::splat(TAU) * k.r * k.r * k.h),
         ok: cos_l.gt(zero),
     }
+}
+
+/// The normal at a point uniform over the area of the cap of height `h` (over the radius)
+/// around `axis`, from a number `u0` and the sine and cosine of an angle: the cosine to the
+/// axis is uniform in [1 - h, 1] (Archimedes: a sphere's area is uniform in height).
+#[inline(always)]
+pub(crate) fn cap_normal<L: Lanes>(axis: VD<L>, h: D<L>, u0: D<L>, [sp, cp]: [D<L>; 2]) -> VD<L> {
+    let one_minus_z = u0 * h;
+    let s = (one_minus_z * (D::<L>::splat(2.0) - one_minus_z))
+        .max(D::<L>::zero())
+        .sqrt();
+    let (t, b) = axis.any_orthonormal_pair();
+    axis * (D::<L>::one() - one_minus_z) + (t * cp + b * sp) * s
 }
 
 /// Uniform over the sphere's area, from a point inside it.

@@ -19,7 +19,7 @@ pub use self::shading::Hits;
 use self::shading::PrimRecord;
 use crate::bsdf::MaterialParams;
 use crate::camera::Camera;
-use crate::light::{LightDesc, Lights};
+use crate::light::{Cut, LightDesc, Lights};
 use crate::material::Material;
 use crate::offset::PointErr;
 use crate::sampler::{Filter, SamplerKind};
@@ -150,7 +150,10 @@ impl Scene {
             desc,
         };
         scene.lights = Lights::new(&scene.light_descs(), scene.desc.spheres.len());
-        scene.lights.cut_by(&scene.opaque_planes());
+        let planes = scene.opaque_planes();
+        let camera = &scene.desc.camera;
+        let in_front = |k: &Cut| camera.starts_in_front_of(k.axis, k.offset);
+        scene.lights.cut_by(&planes, in_front);
         scene.prims = scene.prim_records();
         scene
     }

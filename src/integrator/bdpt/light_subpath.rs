@@ -4,7 +4,12 @@ use super::vertex::SubpathVertex;
 use super::{Ctx, LIGHT_STREAM, Subpath, scatter};
 use crate::integrator::mis::SubpathMis;
 use crate::integrator::pt::SampleAt;
-use crate::lanes::{F, I, Int, Lanes, M, Mask, Real, V, V3, lanes, lanes64, narrow3};
+use glam::DVec3;
+
+use crate::lanes::{
+    D, F, I, Int, Lanes, M, Mask, Real, V, V3, VD, lanes, lanes64, math, narrow3, widen3,
+};
+use crate::light::{Cut, cap_normal};
 use crate::material::Transport;
 use crate::sampler::{Draws, Sampler, Slot};
 use crate::spawn::{Rays, spawn};
@@ -43,7 +48,8 @@ pub struct LightStart<L: Lanes> {
 }
 
 /// Light subpaths starting for samples `at(l)`: a light chosen by power, a uniform point on
-/// it, a cosine-distributed direction from the chosen face (the outer one only where the
+/// it (on the cap of its start cut, [`crate::light::SphereLight::start_cut`]), a
+/// cosine-distributed direction from the chosen face (the outer one only where the
 /// inner cannot be seen), and the first ray. Six numbers of the sample's light stream.
 #[inline(always)]
 pub(super) fn start<L: Lanes>(
@@ -62,14 +68,15 @@ pub(super) fn start<L: Lanes>(
     let all = M::<L>::from_bool(true);
     let j = lights.pick::<L>(&mut draws, all);
     let light = |l: usize| lights.get(j.lane(l) as usize);
-    let ns = uniform_sphere::<L>(draws.get2(Slot::LightPoint, all));
-    let c = crate::lanes::VD::<L>::new(
+    let u = draws.get2(Slot::LightPoint, all);
+    let c = VD::<L>::new(
         lanes64::<L>(|l| light(l).centre.x),
         lanes64::<L>(|l| light(l).centre.y),
         lanes64::<L>(|l| light(l).centre.z),
     );
     let r = lanes64::<L>(|l| light(l).radius);
-    let y0 = narrow3::<L>(c + crate::lanes::widen3::<L>(ns) * r);
+    let n = start_normal::<L>(|l| light(l).start_cut, u);
+    let (y0, ns) = (narrow3::<L>(c + n * r), narrow3::<L>(n));
     let mut outward = 0;
     for l in 0..L::N {
         outward |= (light(l).outward_only as u32) << l;
@@ -108,6 +115,23 @@ pub(super) fn start<L: Lanes>(
         ok,
     };
     (start, path, spawn::<L>(y0, ns, err, dir))
+}
+
+/// The normal at each lane's start: uniform over the sphere, or over the cap of the light's
+/// start cut.
+#[inline(always)]
+fn start_normal<L: Lanes>(cut: impl Fn(usize) -> Option<Cut>, u: [F<L>; 2]) -> VD<L> {
+    let whole = widen3::<L>(uniform_sphere::<L>(u));
+    let h = lanes64::<L>(|l| cut(l).map_or(0.0, |k| k.height));
+    let capped = h.gt(D::<L>::zero());
+    if !capped.any() {
+        return whole;
+    }
+    let axis = |f: fn(DVec3) -> f64| lanes64::<L>(|l| cut(l).map_or(0.0, |k| f(k.axis)));
+    let axis = VD::<L>::new(axis(|a| a.x), axis(|a| a.y), axis(|a| a.z));
+    let (sp, cp) = math::sin_cos(F::<L>::splat(std::f32::consts::TAU) * u[1]);
+    let cap = cap_normal::<L>(axis, h, L::widen(u[0]), [L::widen(sp), L::widen(cp)]);
+    V3::select(capped, cap, whole)
 }
 
 /// One vertex of each lane's light subpath.
