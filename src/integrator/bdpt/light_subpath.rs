@@ -1,11 +1,11 @@
 //! Light subpaths: their starts on the lights and each vertex after, in lanes.
 
+use glam::DVec3;
+
 use super::vertex::SubpathVertex;
 use super::{Ctx, LIGHT_STREAM, Subpath, scatter};
 use crate::integrator::mis::SubpathMis;
 use crate::integrator::pt::SampleAt;
-use glam::DVec3;
-
 use crate::lanes::{
     D, F, I, Int, Lanes, M, Mask, Real, V, V3, VD, lanes, lanes64, math, narrow3, widen3,
 };
