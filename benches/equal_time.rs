@@ -1,8 +1,10 @@
 //! PT, LT and BDPT at equal time on the stability suite's hard scenes (`tests/scenes/`): each
-//! method renders each scene for 2 s on 2 threads at 64×48, and its relative MSE against a
-//! 4096-spp BDPT render with another seed is printed as a markdown table. Also writes
-//! `target/equal-time/where-methods-fail.png`: the first five scenes (rows) by PT, LT and
-//! BDPT (columns), shown ×3. About 4 minutes. `cargo bench --bench equal_time`.
+//! method renders each scene for 2 s on 2 threads at 64×48 with three seeds, and the median
+//! (and range) of its relative MSE against a 4096-spp BDPT render with another seed is
+//! printed as a markdown table: where fireflies carry the error, one render says little.
+//! Also writes `target/equal-time/where-methods-fail.png`: the first five scenes (rows) by
+//! PT, LT and BDPT (columns), first seed, shown ×3. About 6 minutes.
+//! `cargo bench --bench equal_time`.
 
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
@@ -24,6 +26,8 @@ const H: u32 = 48;
 const SECONDS: f64 = 2.0;
 const REFERENCE_SPP: u32 = 4096;
 const REFERENCE_SEED: u64 = 4242;
+/// Renders per method and scene, seeds `seed`, `seed + 1`, ….
+const SEEDS: u64 = 3;
 /// How much larger the sheet shows each image.
 const ZOOM: u32 = 3;
 
@@ -93,9 +97,24 @@ fn main() -> Result<()> {
         )?;
         let mut line = format!("| {name} |");
         for (col, &method) in METHODS.iter().enumerate() {
-            let image = rgb(&scene, &job(method, Budget::Seconds(SECONDS), seed, &scene))?;
-            let m = compare(&image, &reference, W, H, RELMSE_EPSILON);
-            line += &format!(" {:.1e} |", m.relmse);
+            let mut errors = Vec::new();
+            let mut first = Vec::new();
+            for k in 0..SEEDS {
+                let job = job(method, Budget::Seconds(SECONDS), seed + k, &scene);
+                let image = rgb(&scene, &job)?;
+                errors.push(compare(&image, &reference, W, H, RELMSE_EPSILON).relmse);
+                if k == 0 {
+                    first = image;
+                }
+            }
+            errors.sort_by(f64::total_cmp);
+            let (lo, mid, hi) = (
+                errors[0],
+                errors[errors.len() / 2],
+                errors[errors.len() - 1],
+            );
+            line += &format!(" {mid:.1e} ({lo:.1e}–{hi:.1e}) |");
+            let image = first;
             if row < SHEET_ROWS {
                 let shown = image_io::tonemap(&image, W, H, *exposure)?;
                 let big = image::imageops::resize(
