@@ -136,15 +136,18 @@ impl Camera {
         (self.px_per_x, self.px_per_y)
     }
 
+    /// Half the width and height of the near-plane rectangle where primary rays start.
+    fn near_half_extents(&self) -> (f64, f64) {
+        let aspect = self.width as f64 / self.height as f64;
+        let half_h = self.near * self.tan_half;
+        (half_h * aspect, half_h)
+    }
+
     /// Whether every primary ray starts outside the sphere at `c` of radius `r` (by a
     /// relative margin of 1e-3): the closest point of the near-plane rectangle where they
     /// start (the eye, for `near = 0`) lies outside it.
     pub fn starts_outside(&self, c: DVec3, r: f64) -> bool {
-        let aspect = self.width as f64 / self.height as f64;
-        let (half_w, half_h) = (
-            self.near * self.tan_half * aspect,
-            self.near * self.tan_half,
-        );
+        let (half_w, half_h) = self.near_half_extents();
         let centre = self.start_point();
         let q = c - centre;
         let a = q.dot(self.right).clamp(-half_w, half_w);
@@ -157,11 +160,7 @@ impl Camera {
     /// (by a relative margin of 1e-5): every corner of the near-plane rectangle (the eye,
     /// for `near = 0`) does.
     pub fn starts_in_front_of(&self, n: DVec3, offset: f64) -> bool {
-        let aspect = self.width as f64 / self.height as f64;
-        let (half_w, half_h) = (
-            self.near * self.tan_half * aspect,
-            self.near * self.tan_half,
-        );
+        let (half_w, half_h) = self.near_half_extents();
         let centre = self.start_point();
         [(-1.0, -1.0), (-1.0, 1.0), (1.0, -1.0), (1.0, 1.0)]
             .iter()
